@@ -99,7 +99,7 @@ def node_for(name, bus, scene_path, scene, initial, sim=True, rapid_out=None, pe
                        config.chunk_s)
         return TtsNode(bus, core, config, False)
     if name == "reasoning":
-        from services.reasoning.node import ReasoningNode
+        from services.reasoning.node import build_node
 
-        return ReasoningNode(bus, scene=initial, state_dir=state)
+        return build_node(bus, scene=initial, state_dir=state)
     raise ValueError(f"unknown service {name!r}")

@@ -273,7 +273,7 @@ accept:
   - text: pick up the object on the front edge of the workbench
     goals: "object(X), inregion(X,lower_edge), pickup(X)"
   - text: pick up the objects near the right edge
-    goals: "findall(X, (object(X), location(Y), inregion(Y,right_edge), spatialpos(X,Y,near)), Xs), pickup(Xs)"
+    goals: "findall(X, (object(X), object(Y), inregion(Y,right_edge), spatialpos(X,Y,near)), Xs), pickup(Xs)"
   - text: pick up an object which is in the left back corner
     goals: "object(X), inregion(X,upper_left_corner), pickup(X)"
   - text: pick up the second rightmost cylindrical object

@@ -47,8 +47,10 @@ def test_the_paper_design_finds_what_the_resolver_finds(text):
     from services.language.core import LanguageCore
     from services.language.grammar import load_grammar
     from services.reasoning.kb import KnowledgeBase
+    from services.reasoning.prolog import PrologThread
     from services.reasoning.node import BusSpatial, Stamp
     from services.reasoning.resolve import Context, Resolver
+    from shared.messages import Command
     from services.spatial.config import load_config
     from services.spatial.core import SceneModel
     from shared.scene import PAPER_SCENE, load_scene
@@ -56,14 +58,14 @@ def test_the_paper_design_finds_what_the_resolver_finds(text):
     from tests.bench.paper_design import PaperDesign
 
     scene = load_scene(PAPER_SCENE)
-    kb = KnowledgeBase()
+    kb = KnowledgeBase(PrologThread.get())
     kb.sync(scene.objects)
     config = load_config()
     model = SceneModel.from_scene(scene, config)
     parsed = LanguageCore(load_grammar(), LanguageConfig(), scene.objects).understand(text)
     assert parsed.ok, parsed.reply
     desc = parsed.command.object
-    ours = Resolver(kb, BusSpatial(DirectSpatial(model), Stamp())).resolve(desc, "pick", Context())
+    ours = Resolver(kb, BusSpatial(DirectSpatial(model), Stamp())).resolve(Command(verb="pick", object=desc), Context())
     paper = PaperDesign(kb, model, config)
     calls = paper.calls
     assert paper.resolve(desc) == ours.ids

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from services.language.config import LanguageConfig
 from services.language.core import LanguageCore
-from services.language.goals import atom
+from shared.terms import render_value as atom
 from services.language.grammar import load_grammar
 from services.language.lexicon import Lexicon, normalize
 from shared.messages import (

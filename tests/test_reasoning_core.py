@@ -18,6 +18,7 @@ from services.language.config import LanguageConfig
 from services.language.startup import build_core
 from services.reasoning.core import Dialogue
 from services.reasoning.kb import KnowledgeBase
+from services.reasoning.prolog import PrologThread
 from shared import messages as m
 from shared.scene import PAPER_SCENE, load_scene
 
@@ -84,13 +85,13 @@ def language():
 
 
 class Talk:
-    def __init__(self, language, refuse=None):
-        scene = load_scene(PAPER_SCENE)
+    def __init__(self, language, refuse=None, scene=None):
+        scene = scene or load_scene(PAPER_SCENE)
         self.language = language
         self.objects = {o.id: o for o in scene.objects}
         self.spatial = FakeSpatial(self.objects)
         self.motion = FakeMotion(refuse)
-        self.dialogue = Dialogue(KnowledgeBase(), self.spatial, self.motion)
+        self.dialogue = Dialogue(KnowledgeBase(PrologThread.get()), self.spatial, self.motion)
         self.dialogue.on_scene(scene.objects)
         self.turn = 0
 
@@ -127,6 +128,39 @@ def test_counts_refinements_and_a_single_candidate_queued(language):
         assert again.kind == "queued" and t.motion.calls == [("pick", expect[0], None)]
     else:
         assert again.kind in ("count", "which")
+
+
+def _conveyors_without_sides(keep: tuple[str, ...]):
+    """The paper scene with its conveyors renamed conveyor_l / conveyor_r, no side property,
+    only those in `keep`."""
+    import dataclasses
+
+    import msgspec
+
+    scene = load_scene(PAPER_SCENE)
+    names = {"conveyor_left": "conveyor_l", "conveyor_right": "conveyor_r"}
+    objects = []
+    for o in scene.objects:
+        if o.type == "conveyor":
+            if names[o.id] not in keep:
+                continue
+            props = {k: v for k, v in o.properties.items() if k != "side"}
+            o = msgspec.structs.replace(o, id=names[o.id], properties=props)
+        objects.append(o)
+    return dataclasses.replace(scene, objects=tuple(objects))
+
+
+def test_replies_name_places_as_a_person_would_not_by_id(language):
+    one = Talk(language, scene=_conveyors_without_sides(("conveyor_r",)))
+    one.say("Select all red objects.")
+    one.say("Apply selection.")
+    reply = one.say("Put selection on the conveyor band.")
+    assert (reply.kind, reply.text) == (
+        "queued", "I can put four objects on the conveyor band. Say execute to run it.")
+    two = Talk(language, scene=_conveyors_without_sides(("conveyor_l", "conveyor_r")))
+    # no side property: the side of the robot each stands on (left of the robot = +y)
+    assert two.dialogue._describe("conveyor_l") == "the conveyor band on the left"
+    assert two.dialogue._describe("conveyor_r") == "the conveyor band on the right"
 
 
 def test_a_description_that_fits_nothing_is_no_match(language):

@@ -3,8 +3,10 @@
 import pytest
 
 from services.reasoning.kb import KnowledgeBase
+from services.reasoning.prolog import PrologThread
 from services.reasoning.prolog import KB_FILE
-from services.reasoning.terms import Term, Var, conj, neg, render
+from services.reasoning.prolog import PrologError
+from shared.terms import Term, Var, conj, neg, render
 from shared.messages import SceneObject
 from shared.scene import PAPER_SCENE, load_scene
 
@@ -13,7 +15,7 @@ X, Y = Var("X"), Var("Y")
 
 @pytest.fixture
 def kb():
-    kb = KnowledgeBase()
+    kb = KnowledgeBase(PrologThread.get())
     kb.sync(load_scene(PAPER_SCENE).objects)
     return kb
 
@@ -40,7 +42,7 @@ def test_facts_are_the_papers(kb):
 
 
 def test_objects_enter_and_leave_with_the_scene():
-    kb = KnowledgeBase()
+    kb = KnowledgeBase(PrologThread.get())
     kb.sync([obj("A1", color="red"), obj("A2", color="blue")])
     assert kb.solutions(X, [Term("object", (X,)), Term("property", (X, "color", "red"))]) == ["A1"]
     kb.sync([obj("A2", color="red")])
@@ -74,9 +76,15 @@ def test_hostile_words_are_atoms_not_prolog(kb):
 
 
 def test_temporary_spatial_facts_are_gone_after_the_query(kb):
-    facts = [Term("spatialpos", ("G11", "B12", "behind"))]
+    facts = [Term("spatialpos", ("G11", "B12", "behind", "robot"))]
     got = kb.with_facts(facts, lambda: kb.solutions(X, [Term("spatialpos", (X, Y, "behind"))]))
     assert got == ["G11"]
+    assert kb.solutions(X, [Term("spatialpos", (X, Y, "behind"))]) == []
+
+
+def test_a_fact_that_is_not_temporary_is_refused_not_dropped(kb):
+    with pytest.raises(PrologError, match="spatialpos"):  # spatialpos/3 is a rule of kb.pl
+        kb.with_facts([Term("spatialpos", ("G11", "B12", "behind"))], lambda: None)
     assert kb.solutions(X, [Term("spatialpos", (X, Y, "behind"))]) == []
 
 
@@ -93,7 +101,7 @@ def test_declared_properties_are_asserted_and_survive_scene_updates(kb):
 
 
 def test_unusable_atoms_in_a_scene_are_skipped_not_fatal():
-    kb = KnowledgeBase()
+    kb = KnowledgeBase(PrologThread.get())
     kb.sync([obj("A1", color="red", note="has spaces and ) parens")])
     facts = set(kb.all_facts())
     assert ("property", "A1", "color", "red") in facts
@@ -148,7 +156,7 @@ def test_the_reasoner_asks_prolog_for_the_holes():
         if loosened:  # the engine is the process's one SWI-Prolog: give it its rule back
             restore = f"abolish(fits/2), consult('{KB_FILE}')"
             assert kb.engine.run(lambda e: len(list(e.prolog.query(restore)))) == 1
-    fresh = KnowledgeBase()
+    fresh = KnowledgeBase(PrologThread.get())
     fresh.sync(load_scene(PAPER_SCENE).objects)
     assert fresh.cassette_plan(["R19", "R20", "R21", "R27"], "cassette") == [
         ("R19", "H1"), ("R20", "H4"), ("R21", "H2"), ("R27", "H3")]

@@ -37,5 +37,5 @@ The language (see grammar.lark for all of it):
         on top of, under, below, in, inside, on, near, close to, next to, beside, not ...
 A modifier attaches to the nearest noun. The logical form (shared.messages: Command,
 Description, Attribute, Relation, Ranking) and the Prolog goals printed for it are
-documented in shared/messages.py and goals.py.
+documented in shared/messages.py and shared/goals.py.
 """

@@ -21,7 +21,7 @@ from lark import Token, Tree
 
 from services.language import replies
 from services.language.config import LanguageConfig
-from services.language.goals import goals
+from shared.goals import goals
 from services.language.grammar import Grammar, SyntaxFailure
 from services.language.lexicon import NEWWORD, PROPERTY, Lexicon, normalize
 from services.language.semantics import Reader, Unsupported

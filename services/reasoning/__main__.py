@@ -18,7 +18,7 @@ def main(argv=None) -> int:
     add_bus_args(parser)
     args = parser.parse_args(argv)
     setup_logging(args.log_level)
-    from services.reasoning.node import ReasoningNode
+    from services.reasoning.node import build_node
     from shared import messages as m
     from shared.scene import SceneError, load_scene
 
@@ -32,7 +32,7 @@ def main(argv=None) -> int:
             return 2
         initial = m.SceneState(header=m.Header(stamp_ns=0, seq=0, source="scene"),
                                scene=scene.name, objects=scene.objects)
-    return run_service("reasoning", lambda bus: ReasoningNode(bus, scene=initial, state_dir=args.state),
+    return run_service("reasoning", lambda bus: build_node(bus, scene=initial, state_dir=args.state),
                        args.connect)
 
 

@@ -180,8 +180,19 @@ class Dialogue:
     def context(self) -> Context:
         return Context(it=self.state.it, selection=self.state.selected)
 
-    def _resolve(self, desc: Description, role: str | None):
-        return self.resolver.resolve(desc, role, self.context())
+    def _resolve(self, desc: Description, mode: str | None):
+        """The objects a description fits, for a pick (those that may be picked) or a
+        selection: the same goals `benchtalk parse` prints, proved."""
+        verb = "pick" if mode == "pick" else "select"
+        return self.resolver.resolve(Command(verb=verb, object=desc), self.context())
+
+    def _resolve_target(self, target: Description, to_move: tuple[str, ...],
+                        preposition: str | None = None):
+        """Where `to_move` may go: the destinations the target fits (or a place's spot),
+        proved as the goals of 'put it <preposition> <target>'."""
+        cmd = Command(verb="put", object=Description(noun="it", quantifier="it"), target=target,
+                      preposition=preposition)
+        return self.resolver.resolve(cmd, Context(it=to_move, selection=self.state.selected))
 
     def _count_turn(self, turn: int) -> None:
         """Turns count up within a conversation; one that counts from 1 again (another chat,
@@ -200,11 +211,20 @@ class Dialogue:
         return self._cid(turn, "x")
 
     def _describe(self, oid: str) -> str:
+        """A place as the user would name it: 'hole three', 'the conveyor band on the left'
+        (its side property, else the side of the robot it stands on when there are several
+        conveyors), 'the cassette'; an id only where nothing else tells it apart."""
         obj = self.scene.get(oid)
         if obj is None:
             return oid
         number = obj.properties.get("number")
         side = obj.properties.get("side")
+        if obj.type == "conveyor" and side not in ("left", "right"):
+            conveyors = [o for o in self.scene.values() if o.type == "conveyor"]
+            if len(conveyors) == 1:
+                side = "only"
+            elif sum((o.position[1] > 0) == (obj.position[1] > 0) for o in conveyors) == 1:
+                side = "left" if obj.position[1] > 0 else "right"  # left of the robot = +y
         return phrases.place_name(oid, obj.type, number if isinstance(number, int) else None,
                                   side if isinstance(side, str) else None)
 
@@ -292,7 +312,7 @@ class Dialogue:
         desc = cmd.object or Description()
         if s.focus == "destination" and s.destination is not None:
             new = merge(s.destination, desc)
-            res = self._resolve(new, "destination")
+            res = self._resolve_target(new, s.to_move, s.destination_preposition)
             if not res.ids:
                 return Say(phrases.NO_MATCH, "no_match")
             s.destination, s.destination_candidates = new, res.ids
@@ -343,17 +363,17 @@ class Dialogue:
             return Say("There is nothing to put. Pick up or select an object first.", "error")
         target = cmd.target or Description(noun="workbench")
         if target.noun == "place":
-            spot = self._spot(target)
+            spot = self._spot(target, to_move)
             if spot is None:
                 return Say("I cannot find that place on the workbench.", "no_match")
             return self._plan_put(to_move, self._bench(), "on", turn, near=spot)
         if target.noun == "cassette" and cmd.preposition in ("in", "into", None):
-            cassettes = self._resolve(target, "destination").ids
+            cassettes = self._resolve_target(target, to_move, cmd.preposition).ids
             if len(cassettes) != 1:
                 return Say(phrases.fit(len(cassettes), True) if cassettes else phrases.NO_MATCH,
                            "which" if cassettes else "no_match")
             return self._put_into_cassette(to_move, cassettes[0], turn)
-        res = self._resolve(target, "destination")
+        res = self._resolve_target(target, to_move, cmd.preposition)
         if not res.ids:
             return Say(phrases.NO_MATCH, "no_match")
         if len(res.ids) == 1:
@@ -362,17 +382,11 @@ class Dialogue:
         s.focus, s.destination, s.destination_preposition, s.destination_candidates = "destination", target, cmd.preposition, res.ids
         return self._reply_count(res.ids, True)
 
-    def _spot(self, place: Description) -> tuple[float, float, float] | None:
+    def _spot(self, place: Description, to_move: tuple[str, ...]) -> tuple[float, float, float] | None:
         """The point a place description names: the centre of a workbench region, or the
         middle of a relation's kernel ('to the left of the cassette')."""
-        for rel in place.relations:
-            if rel.term == "region":
-                return self.spatial.spot("region", [], rel.region, rel.frame)
-            if rel.references:
-                refs = self._resolve(rel.references[0], None).ids
-                if refs:
-                    return self.spatial.spot(rel.term, list(refs[:1]), None, rel.frame)
-        return None
+        res = self._resolve_target(place, to_move)
+        return res.spot if res.ids else None
 
     def _bench(self) -> str:
         return next((o.id for o in self.scene.values() if o.type == "workbench"), "workbench")
@@ -381,7 +395,7 @@ class Dialogue:
         to_move = self._movers(cmd.object)
         if not to_move:
             return Say(phrases.NO_MATCH, "no_match")
-        spot = self._spot(cmd.target) if cmd.target is not None else None
+        spot = self._spot(cmd.target, to_move) if cmd.target is not None else None
         if spot is None:
             return Say("I cannot find that place on the workbench.", "no_match")
         return self._plan_put(to_move, self._bench(), "on", turn, near=spot)
@@ -395,7 +409,9 @@ class Dialogue:
         inside = self._resolve(Description(relations=(region,)), "pick").ids
         if not inside:
             return Say("That part of the workbench is already clear.", "done")
-        centre = self.spatial.spot("region", [], region.region, region.frame)
+        centre = self.resolver.resolve(Command(verb="clear", target=target), self.context()).spot
+        if centre is None:
+            return Say("I cannot find that place on the workbench.", "no_match")
         # each object goes to the nearest free spot on the line from the region's centre out
         # through the object, 20 cm from the centre (regions are smaller than that)
         queued: list[str] = []

@@ -4,27 +4,64 @@
 %   property(Id, Key, Value).        structural information: color, shape, type, ...
 %   property(H, sublocation, Parent) a sublocation (a hole of the cassette)
 %
-% Positions are not stored here, and neither are spatial relations: spatialpos/3,
-% spatialpos/4 (between), inregion/2 and spatialrank/3 (leftmost, closest, ...) facts exist
-% only while one query runs; the spatial service computes them on demand for whole candidate
-% sets at once.
+% Positions are not stored here, and neither are spatial relations: the facts below marked
+% temporary exist only while one query runs. The reasoner asks the spatial service for
+% whole candidate sets at once and asserts what holds, then proves the command's goals
+% (shared/goals.py builds them; `benchtalk parse` prints the same goals).
+%
+%   spatialpos(X, Y, Term, Frame)    X is Term of Y (Y = [A, B] for between) in Frame
+%   inregion(X, Region, Frame)       X is in the workbench region
+%   spatialrank(Set, Order, Frame, N, X)  X is the N-th of the sorted Set by Order
+%                                    (leftmost, ..., closest(Y), farthest(Y))
+%   referent(Pronoun, Id)            what it / them / selection refer to at this turn
+%   location(P)                      a spot on the bench the reasoner computed (a place)
 
 :- dynamic object/1.
 :- dynamic property/3.
-:- dynamic spatialpos/3.
 :- dynamic spatialpos/4.
-:- dynamic inregion/2.
-:- dynamic spatialrank/3.
+:- dynamic inregion/3.
+:- dynamic spatialrank/5.
+:- dynamic referent/2.
+:- dynamic location/1.
+
+% The robot's own frame unless the user said "from my side".
+spatialpos(X, Y, Term) :- spatialpos(X, Y, Term, robot).
+inregion(X, Region) :- inregion(X, Region, robot).
+ranked(Xs, Order, N, X) :- ranked(Xs, Order, N, X, robot).
+ranked(Xs, Order, N, X, Frame) :- sort(Xs, Set), spatialrank(Set, Order, Frame, N, X).
+
+% The pronouns.
+it(X) :- referent(it, X).
+them(X) :- referent(them, X).
+selection(X) :- referent(selection, X).
 
 % What may be picked up: manufacturing objects. A workbench, a conveyor, a cassette, a hole
-% or the robot may not.
+% or the robot may not. A list (pick up all ...) when every one of them may.
 pickable(X) :- object(X), property(X, type, manufacturing).
+pickup(Xs) :- is_list(Xs), !, Xs \== [], forall(member(X, Xs), pickable(X)).
 pickup(X) :- pickable(X).
+
+% What may be selected: any object.
+select(Xs) :- is_list(Xs), !, forall(member(X, Xs), object(X)).
+select(X) :- object(X).
 
 % Where a picked object may be put: onto a conveyor or the workbench, or into a hole (of its
 % shape) or the cassette (into one of its holes).
 destination(Y) :- object(Y), property(Y, type, T), memberchk(T, [conveyor, workbench, hole, cassette]).
-place(X, Y) :- pickable(X), destination(Y).
+destination(Y) :- location(Y).
+putdown(X, Y) :- pickup(X), destination(Y).
+move(Xs, Y) :- pickup(Xs), destination(Y).
+
+% What may be cleared: a place on the bench (its objects are moved out of it).
+clear(P) :- location(P).
+
+% The dialogue acts: they act on the dialogue and the queue, not on objects (the reasoner
+% carries them out); as goals they hold.
+apply_selection.
+execute.
+cancel.
+confirm.
+deny.
 
 % A hole fits an object when their shapes agree.
 fits(X, H) :- property(H, type, hole), property(X, shape, S), property(H, shape, S).

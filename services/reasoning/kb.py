@@ -6,8 +6,9 @@ from __future__ import annotations
 import logging
 from typing import Iterable
 
-from services.reasoning.prolog import KB_FILE, SAFE_ATOM, PrologThread, to_python
-from services.reasoning.terms import Term, Var, conj, to_pyswip
+from services.reasoning.prolog import (KB_FILE, SAFE_ATOM, PrologError, PrologThread, to_pyswip,
+                                       to_python)
+from shared.terms import Term, Var, conj, render
 from shared.messages import PropertyValue, SceneObject
 
 log = logging.getLogger(__name__)
@@ -15,7 +16,8 @@ log = logging.getLogger(__name__)
 ROBOT = "robot"
 STRUCTURAL = ("type", "sublocation", "number")
 """Property keys that describe structure, not words a person uses as adjectives."""
-TEMPORARY = (("spatialpos", 3), ("spatialpos", 4), ("inregion", 2), ("spatialrank", 3))
+TEMPORARY = (("spatialpos", 4), ("inregion", 3), ("spatialrank", 5), ("referent", 2),
+             ("location", 1))
 """Facts that live only while one query runs."""
 
 
@@ -40,8 +42,10 @@ def facts_of(obj: SceneObject) -> list[tuple[str, str, object]]:
 
 
 class KnowledgeBase:
-    def __init__(self, engine: PrologThread | None = None):
-        self.engine = engine or PrologThread.get()
+    def __init__(self, engine: PrologThread):
+        """engine: the process's Prolog thread (PrologThread.get(): SWI-Prolog is one engine
+        per process), passed in by whoever builds the reasoner."""
+        self.engine = engine
         self.objects: dict[str, list[tuple[str, str, object]]] = {}
         self.declared: dict[str, set[str]] = {}
         """declared word -> objects it was declared of (kept across scene updates)."""
@@ -162,12 +166,13 @@ class KnowledgeBase:
         return self.engine.run(lambda e: e.once(to_pyswip(goal, e, {})))
 
     def with_facts(self, facts: list[Term], fn):
-        """Run fn() with temporary facts asserted (spatialpos/3, inregion/2), then retract
+        """Run fn() with temporary facts asserted (kb.pl's spatialpos/4, inregion/3, ...), then retract
         them, whatever happens."""
 
         def add(e):
             for f in facts:
-                e.once(e.f("assertz", 1)(to_pyswip(f, e, {})))
+                if not e.once(e.f("assertz", 1)(to_pyswip(f, e, {}))):
+                    raise PrologError(f"not a temporary fact of kb.pl: {render(f)}")
 
         def remove(e):
             for name, arity in TEMPORARY:

@@ -19,6 +19,7 @@ import msgspec
 
 from services.reasoning.core import Dialogue, DialogueMemory, Say
 from services.reasoning.kb import KnowledgeBase
+from services.reasoning.prolog import PrologThread
 from shared import messages as m
 from shared.bus import Bus, BusError, BusTimeout
 from shared.state import StateFile
@@ -59,8 +60,10 @@ class BusSpatial:
     def spot(self, relation, references, region, frame):
         """The centre of the relation's kernel around the first reference (or of the
         workbench region): where 'put it to the left of the cassette' means."""
-        a = self._ask(relation=relation, figures=tuple(references[:1]), references=tuple(references),
-                      region=region, frame=frame, holding_only=True)
+        second = tuple(references[1:2]) if relation == "between" else ()
+        a = self._ask(relation=relation, figures=tuple(references[:1]),
+                      references=tuple(references[:1]) if second else tuple(references),
+                      references2=second, region=region, frame=frame, holding_only=True)
         return tuple(a.kernels[0].mean) if a.kernels else None
 
     def rank(self, order, figures, references, frame):
@@ -98,13 +101,19 @@ class ReasoningMemory(msgspec.Struct, kw_only=True):
     seqs: dict[str, int] = {}
 
 
+def build_node(bus: Bus, scene: m.SceneState | None = None, state_dir=None) -> "ReasoningNode":
+    """The reasoning service as both its own process (__main__) and the in-process stack
+    start it: the process's Prolog engine, a knowledge base on it, the node."""
+    return ReasoningNode(bus, KnowledgeBase(PrologThread.get()), scene=scene, state_dir=state_dir)
+
+
 class ReasoningNode:
-    def __init__(self, bus: Bus, kb: KnowledgeBase | None = None, scene: m.SceneState | None = None,
+    def __init__(self, bus: Bus, kb: KnowledgeBase, scene: m.SceneState | None = None,
                  state_dir=None):
         self.bus = bus
         self._initial = scene
         self.stamp = Stamp()
-        self.kb = kb or KnowledgeBase()
+        self.kb = kb
         self.dialogue = Dialogue(self.kb, BusSpatial(bus, self.stamp), BusMotion(bus, self.stamp))
         self.handles: list = []
         self._pending: m.ParsedCommand | None = None
@@ -198,7 +207,7 @@ class ReasoningNode:
         self.bus.publish(m.VOCABULARY, self._vocabulary)
 
     def on_facts(self, req: m.FactsRequest) -> m.Facts:
-        from services.reasoning.terms import Term, render
+        from shared.terms import Term, render
 
         facts = tuple(render(Term(f[0], tuple(f[1:]))) for f in self.kb.all_facts())
         return m.Facts(header=self.bus.header(m.FACTS, req.header.stamp_ns), facts=facts)
@@ -228,7 +237,8 @@ class ReasoningNode:
     def on_motion_event(self, ev: m.ExecutionEvent) -> None:
         if ev.status == "step_done" or ev.status == "started":
             return
-        if ev.status == "done" and ev.command_id and not ev.command_id.endswith(".x"):
+        # a queued command's own "done" (the execution's own id ends the whole run)
+        if ev.status == "done" and ev.command_id and ev.command_id != self.dialogue.state.execute_id:
             done = self._running.get(ev.command_id)
             if done is not None and done not in self._done:
                 self._done.append(done)

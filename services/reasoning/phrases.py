@@ -44,6 +44,8 @@ def place_name(target: str, kind: str, number: int | None, side: str | None = No
     if kind == "hole" and number is not None:
         return f"hole {count_word(number)}"
     if kind == "conveyor":
+        if side == "only":
+            return "the conveyor band"
         return f"the conveyor band on the {side}" if side in ("left", "right") else f"the conveyor band {target}"
     return {"workbench": "the workbench", "cassette": "the cassette"}.get(kind, target)
 

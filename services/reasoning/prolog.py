@@ -16,6 +16,8 @@ import threading
 from pathlib import Path
 from typing import Any, Callable
 
+from shared.terms import Value, Var
+
 KB_FILE = Path(__file__).with_name("kb.pl")
 SAFE_ATOM = re.compile(r"^[A-Za-z0-9_]{1,64}$")
 """Atoms the knowledge base accepts for ids, keys and values (ASCII words)."""
@@ -119,3 +121,23 @@ def to_python(value) -> Any:
     if hasattr(value, "name") and hasattr(value, "args"):
         return (str(value.name), *(to_python(a) for a in value.args))
     return str(value)
+
+
+def to_pyswip(value: "Value", engine, env: dict[str, object]):
+    """The pyswip term of a value. Must run on the Prolog thread; `env` maps variable names
+    to pyswip Variables so a variable is shared across the whole goal."""
+    if isinstance(value, Var):
+        if value.name not in env:
+            env[value.name] = engine.Variable()
+        return env[value.name]
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, str)):
+        return value
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, tuple):
+        return [to_pyswip(v, engine, env) for v in value]
+    if not value.args:
+        return engine.f(value.name, 0)()
+    return engine.f(value.name, len(value.args))(*(to_pyswip(a, engine, env) for a in value.args))

@@ -1,30 +1,28 @@
-"""From a description (the logical form of a noun phrase) to the objects it fits.
+"""From a command's goals to the objects its descriptions fit.
 
-A description becomes Prolog goals in the paper's form,
+The goals are shared/goals.py's, the same the language service prints, in the paper's form:
 
     object(X), property(X,color,red), object(Y), property(Y,shape,cubic),
     spatialpos(X,Y,behind), pickup(X)
 
-and Prolog proves them. spatialpos/3 is not stored: before the proof, the resolver asks the
-spatial service once per relation for the whole candidate sets (every figure that fits the
-description's own attributes x every reference that fits the reference's description), and
-asserts the pairs that hold as temporary facts; they are retracted after the proof. Rankings
-(leftmost, the second from the left, closest to ...) come the same way, as spatialrank/3.
+and Prolog proves them in the knowledge base (kb.pl). Spatial relations are not stored:
+before the proof, the resolver walks the description's tree and asks the spatial service
+once per relation for the whole candidate sets (every figure that fits the description's own
+goals x every reference that fits the reference's goals), and asserts what holds as
+temporary facts (spatialpos/4, inregion/3, spatialrank/5); the pronouns' referents and a
+place's spot are temporary facts too (referent/2, location/1). All are retracted after the
+proof.
 """
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 from typing import Protocol
 
-from services.reasoning.kb import ROBOT, KnowledgeBase
-from services.reasoning.terms import Term, Var, conj, neg, render
-from shared.messages import Description, Ranking, Relation
-
-NOUN_TYPES = {"cassette": "cassette", "conveyor": "conveyor", "workbench": "workbench",
-              "hole": "hole"}
-ROLE_GOALS = {"pick": "pickup", "destination": "destination"}
+from services.reasoning.kb import KnowledgeBase
+from shared.goals import CommandGoals, Described, RelationGoals, command_goals
+from shared.messages import Command, Description
+from shared.terms import Term, Value, Var, conj
 
 
 class SpatialClient(Protocol):
@@ -52,12 +50,61 @@ class Context:
     it: tuple[str, ...] = ()
     selection: tuple[str, ...] = ()
 
+    def facts(self, known) -> list[Term]:
+        """referent/2 facts of the pronouns, for the objects still `known`."""
+        them = self.selection or self.it
+        return ([Term("referent", ("it", i)) for i in self.it if i in known]
+                + [Term("referent", (p, i)) for p in ("them", "selection") for i in them
+                   if i in known])
+
 
 @dataclass(frozen=True)
 class Resolution:
     ids: tuple[str, ...]
+    """The objects the description fits (for a put: the destinations)."""
     goals: str
     """The goals that were proved, rendered in the paper's form."""
+    spot: tuple[float, float, float] | None = None
+    """A place's point on the bench, when the destination is a place."""
+
+
+@dataclass(frozen=True)
+class Proof:
+    """What proving a command takes: its goals, the description whose objects are sought,
+    and the temporary facts."""
+
+    goals: CommandGoals
+    described: Described | None
+    constants: tuple[str, ...] = ()
+    """The answer when the description is a constant ('you')."""
+    facts: tuple[Term, ...] = ()
+    place: bool = False
+    spot: tuple[float, float, float] | None = None
+
+    @property
+    def template(self) -> Var:
+        assert self.described is not None
+        return self.described.var
+
+    @property
+    def proved(self) -> list[Term]:
+        """The command's goals; for an 'all', each object of the bag."""
+        out = list(self.goals.goals)
+        if self.described is not None and self.described.collect is not None:
+            out.append(Term("member", (self.described.var, self.described.collect)))
+        return out
+
+
+VERB_FILTERS = {"pick": "pickable", "put": "destination", "move_all": "destination"}
+"""What the verb asks of each object before a relation is scored (the spatial service is
+asked only about objects the verb can take)."""
+
+PERSON = "person"
+NO_PERSON = ("I do not know where you are, so not what is near you or closest to you; "
+             "describe it from the robot's side")
+
+SPOT = "spot"
+"""The atom a place's computed point is known by in the proof (location(spot))."""
 
 
 class Resolver:
@@ -65,96 +112,108 @@ class Resolver:
         self.kb = kb
         self.spatial = spatial
 
-    def resolve(self, desc: Description, role: str | None, ctx: Context) -> Resolution:
-        names = itertools.chain(("Y", "Z", "W", "U", "V"), (f"V{i}" for i in itertools.count(1)))
-        var = Var("X")
-        facts: list[Term] = []
-        goals = self._goals(desc, var, role, ctx, names, facts)
-        if role in ROLE_GOALS:  # the action's own goal closes the conjunction, as in the paper
-            action = Term(ROLE_GOALS[role], (var,))
-            goals = [g for g in goals if g != action] + [action]
-        ids = self.kb.with_facts(facts, lambda: self.kb.solutions(var, goals))
-        return Resolution(tuple(ids), render(conj(goals)))
+    def resolve(self, cmd: Command, ctx: Context) -> Resolution:
+        """Prove the command's goals: the objects its object description fits (pick,
+        select, declare) or, for a put / move / clear, the destinations its target fits."""
+        proof = self.prepare(cmd, ctx)
+        if proof.described is None or (proof.place and proof.spot is None):
+            return Resolution(proof.constants, proof.goals.text)
+        ids = self.kb.with_facts(list(proof.facts),
+                                 lambda: self.kb.solutions(proof.template, proof.proved))
+        return Resolution(tuple(ids), proof.goals.text, proof.spot)
 
-    # -- goal building with the facts they need ------------------------------------------------
-    def _own_goals(self, desc: Description, v: Var, role: str | None, ctx: Context) -> list[Term]:
-        noun = desc.noun
-        if noun == "robot":
-            goals = [Term("=", (v, ROBOT))]
-        elif noun == "it":
-            goals = [Term("memberchk", (v, ctx.it))]
-        elif noun in ("selection", "them"):
-            goals = [Term("memberchk", (v, ctx.selection or ctx.it))]
+    def prepare(self, cmd: Command, ctx: Context) -> "Proof":
+        """The command's goals and the temporary facts their proof needs (asked of the
+        spatial service for whole candidate sets)."""
+        goals = command_goals(cmd)
+        described = goals.target if cmd.verb in ("put", "move_all", "clear") else goals.object
+        if not isinstance(described, Described):  # 'you', 'me': a constant
+            return Proof(goals, None, (described,) if described else ())
+        facts = ctx.facts(self.kb.objects)
+        place = bool(described.own) and described.own[0].name == "location"
+        spot = None
+        if place:
+            spot = self._place(described, facts)
         else:
-            goals = [Term("object", (v,))]
-            if noun in NOUN_TYPES:
-                goals.append(Term("property", (v, "type", NOUN_TYPES[noun])))
-        if desc.number is not None:
-            goals.append(Term("property", (v, "number", int(desc.number))))
-        for a in desc.attributes:
-            value = ("true" if a.value else "false") if isinstance(a.value, bool) else a.value
-            goal = Term("property", (v, a.key, value))
-            goals.append(neg(goal) if a.negated else goal)
-        if role in ROLE_GOALS:
-            goals.append(Term(ROLE_GOALS[role], (v,)))
-        return goals
+            self._facts(described, facts, VERB_FILTERS.get(cmd.verb))
+        return Proof(goals, described, (), tuple(facts), place, spot)
 
-    def _goals(self, desc: Description, v: Var, role: str | None, ctx: Context, names,
-               facts: list[Term]) -> list[Term]:
-        own = self._own_goals(desc, v, role, ctx)
-        if not desc.relations and desc.ranking is None:
-            return own
-        figures = self.kb.solutions(v, own)
-        goals = list(own)
-        for rel in desc.relations:
-            goals += self._relation(rel, v, figures, ctx, names, facts)
-        if desc.ranking is not None:
-            goals += self._ranking(desc.ranking, v, goals, ctx, names, facts)
-        return goals
+    # -- the temporary facts a proof needs -----------------------------------------------------
+    def _solutions(self, var: Var, goals: list[Term], facts: list[Term]) -> list[str]:
+        return self.kb.with_facts(list(facts), lambda: self.kb.solutions(var, goals))
 
-    def _reference(self, desc: Description, ctx: Context, names, facts: list[Term]):
-        if desc == Description(noun="robot"):  # "you": a constant, not a search
-            return ROBOT, [], [ROBOT]
-        w = Var(next(names))
-        goals = self._goals(desc, w, None, ctx, names, facts)
-        ids = self.kb.with_facts(list(facts), lambda: self.kb.solutions(w, goals))
-        return w, goals, ids
+    def _ids(self, ref: Described | str, facts: list[Term]) -> list[str]:
+        if ref == PERSON:
+            raise ValueError(NO_PERSON)
+        if not isinstance(ref, Described):
+            return [ref]
+        self._facts(ref, facts)
+        return self._solutions(ref.var, ref.terms(), facts)
 
-    def _relation(self, rel: Relation, v: Var, figures: list[str], ctx: Context, names,
-                  facts: list[Term]) -> list[Term]:
+    def _facts(self, d: Described, facts: list[Term], verb: str | None = None) -> None:
+        """Add to `facts` what the spatial service says of d's relations and ranking, for the
+        objects that fit d's own goals and may take the verb (the references' facts first)."""
+        if not d.relations and d.ranking is None:
+            return
+        may = [Term(verb, (d.var,))] if verb else []
+        figures = self._solutions(d.var, [*d.own, *may], facts)
+        for rel in d.relations:
+            facts += self._relation_facts(rel, figures, facts)
+        if d.ranking is not None:
+            rank = d.ranking
+            refs = self._ids(rank.reference, facts) if rank.reference is not None else []
+            fitting = self._solutions(d.var, [*d.body(), *may], facts)
+            frame = rank.ranking.frame
+            ordered = (self.spatial.rank(rank.ranking.order, fitting, refs, frame)
+                       if fitting else [])
+            orders: list[Value] = ([Term(rank.ranking.order, (r,)) for r in refs]
+                                   if rank.reference is not None else [rank.ranking.order])
+            facts += [Term("spatialrank", (tuple(fitting), o, frame, i + 1, f))
+                      for o in orders for i, f in enumerate(ordered)]
+
+    def _relation_facts(self, rg: RelationGoals, figures: list[str],
+                        facts: list[Term]) -> list[Term]:
+        rel = rg.relation
         if rel.term == "region":
             inside = self.spatial.region(rel.region or "", figures, rel.frame) if figures else set()
-            facts += [Term("inregion", (f, rel.region)) for f in sorted(inside)]
-            goal = Term("inregion", (v, rel.region))
-            return [neg(goal) if rel.negated else goal]
-        refs = [self._reference(r, ctx, names, facts) for r in rel.references]
+            return [Term("inregion", (f, rel.region, rel.frame)) for f in sorted(inside)]
+        refs = [self._ids(r, facts) for r in rg.references]
         if rel.term == "between" and len(refs) == 2:
-            (w1, g1, ids1), (w2, g2, ids2) = refs
-            found = (self.spatial.triples("between", figures, list(ids1), list(ids2), rel.frame)
-                     if figures and ids1 and ids2 else set())
-            facts += [Term("spatialpos", (f, a, b, "between")) for f, a, b in sorted(found)]
-            body = g1 + g2 + [Term("spatialpos", (v, w1, w2, "between"))]
-        else:
-            body = []
-            for w, g, ids in refs:
-                found = (self.spatial.pairs(rel.term, figures, list(ids), rel.frame)
-                         if figures and ids else set())
-                facts += [Term("spatialpos", (f, r, rel.term)) for f, r in sorted(found)]
-                body += g + [Term("spatialpos", (v, w, rel.term))]
-        return [neg(conj(body))] if rel.negated else body
+            found = (self.spatial.triples("between", figures, refs[0], refs[1], rel.frame)
+                     if figures and refs[0] and refs[1] else set())
+            return [Term("spatialpos", (f, (a, b), "between", rel.frame))
+                    for f, a, b in sorted(found)]
+        out: list[Term] = []
+        for ids in refs:
+            found = (self.spatial.pairs(rel.term, figures, ids, rel.frame)
+                     if figures and ids else set())
+            out += [Term("spatialpos", (f, r, rel.term, rel.frame)) for f, r in sorted(found)]
+        return out
 
-    def _ranking(self, ranking: Ranking, v: Var, goals: list[Term], ctx: Context, names,
-                 facts: list[Term]) -> list[Term]:
-        fitting = self.kb.with_facts(list(facts), lambda: self.kb.solutions(v, goals))
-        body: list[Term] = []
-        ref_ids: list[str] = []
-        if ranking.reference is not None:
-            w, g, ids = self._reference(ranking.reference, ctx, names, facts)
-            ref_ids = list(ids)
-        ordered = self.spatial.rank(ranking.order, fitting, ref_ids, ranking.frame) if fitting else []
-        facts += [Term("spatialrank", (f, ranking.order, i + 1)) for i, f in enumerate(ordered)]
-        body.append(Term("spatialrank", (v, ranking.order, int(ranking.ordinal))))
-        return body
+    def _place(self, d: Described, facts: list[Term]) -> tuple[float, float, float] | None:
+        """The point a place names: the centre of a workbench region, or the middle of a
+        relation's kernel around its first reference ('to the left of the cassette'); known
+        to the proof as location(spot) with the relation that puts it there."""
+        for rg in d.relations:
+            rel = rg.relation
+            if rel.term == "region":
+                point = self.spatial.spot("region", [], rel.region, rel.frame)
+                fact = Term("inregion", (SPOT, rel.region, rel.frame))
+            elif rg.references:
+                refs = [self._ids(r, facts)[:1] for r in rg.references]
+                if not all(refs):
+                    return None
+                firsts = [r[0] for r in refs]
+                point = self.spatial.spot(rel.term, firsts, None, rel.frame)
+                reference = tuple(firsts) if rel.term == "between" else firsts[0]
+                fact = Term("spatialpos", (SPOT, reference, rel.term, rel.frame))
+            else:
+                continue
+            if point is None:
+                return None
+            facts += [Term("location", (SPOT,)), fact]
+            return point
+        return None
 
 
 def merge(base: Description | None, more: Description) -> Description:

@@ -18,9 +18,10 @@ from services.language.core import LanguageCore
 from services.language.grammar import load_grammar
 from deploy.chat import Conversation
 from services.reasoning.kb import KnowledgeBase
+from services.reasoning.prolog import PrologThread
 from services.reasoning.node import BusSpatial, Stamp
 from services.reasoning.resolve import Context, Resolver
-from services.reasoning.terms import Term, Var
+from shared.terms import Term, Var
 from services.spatial.config import load_config
 from services.spatial.core import SceneModel, answer
 from shared import messages as m
@@ -71,13 +72,13 @@ def designs(kb: KnowledgeBase, scene: Scene, text: str, rounds: int, per_round: 
     desc = LanguageCore(load_grammar(), LanguageConfig(), scene.objects).understand(text).command.object
     ours = Resolver(kb, BusSpatial(DirectSpatial(model), Stamp()))
     paper = PaperDesign(kb, model, config)
-    a, b = ours.resolve(desc, "pick", Context()), paper.resolve(desc)
+    a, b = ours.resolve(m.Command(verb="pick", object=desc), Context()), paper.resolve(desc)
     if a.ids != b or a.goals != paper.rendered(desc):
         raise AssertionError(f"the two designs differ on {text!r}: {a.ids} {a.goals} / {b}")
     before = paper.calls
     paper.resolve(desc)
     calls = paper.calls - before
-    t = interleave({"ours": lambda: ours.resolve(desc, "pick", Context()),
+    t = interleave({"ours": lambda: ours.resolve(m.Command(verb="pick", object=desc), Context()),
                     "paper": lambda: paper.resolve(desc)}, rounds=rounds, per_round=per_round, warmup=1)
     return t, len(a.ids), calls
 
@@ -123,7 +124,7 @@ def turns(scene: Path, lines: list[str], kb: KnowledgeBase, rounds: int, per_rou
 
 
 def run() -> list[Figure]:
-    kb = KnowledgeBase()
+    kb = KnowledgeBase(PrologThread.get())
     paper_scene = load_scene(PAPER_SCENE)
     large_scene = random_scene(1000, seed=1)
 

@@ -21,15 +21,14 @@ frame (no between, regions or rankings: those raise NotImplementedError).
 
 from __future__ import annotations
 
-import itertools
-
-from services.reasoning.kb import ROBOT, KnowledgeBase
-from services.reasoning.resolve import ROLE_GOALS, Resolver
-from services.reasoning.terms import Term, Var, conj, neg, render, to_pyswip
+from services.reasoning.kb import KnowledgeBase
+from services.reasoning.prolog import to_pyswip
 from services.spatial import scalar
 from services.spatial.config import SpatialConfig
 from services.spatial.core import ROBOT_FRAME, SceneModel
-from shared.messages import Description
+from shared.goals import Described, command_goals
+from shared.messages import Command, Description
+from shared.terms import Term, Var, conj
 
 MODULE = "paper"
 
@@ -48,42 +47,21 @@ class PaperDesign:
         # Built once per scene state, like the service's SceneModel: the callback only looks up.
         self.boxes = dict(zip(ids, scalar.boxes(model.rows(ids, ROBOT_FRAME))))
         self.calls = 0
-        self._own = Resolver(kb, spatial=None)._own_goals  # the service's own attribute goals
         if PaperDesign._registered is None:
             kb.engine.run(lambda e: e.prolog.register_foreign(
                 _spatialpos, "spatialpos", 3, module=MODULE))
         PaperDesign._registered = self
 
-    def goals(self, desc: Description, role: str | None = "pick") -> tuple[Var, list[Term]]:
-        names = itertools.chain(("Y", "Z", "W", "U", "V"), (f"V{i}" for i in itertools.count(1)))
-        var = Var("X")
-        goals = self._goals(desc, var, role, names)
-        if role in ROLE_GOALS:  # the action's goal closes the conjunction, as in the paper
-            action = Term(ROLE_GOALS[role], (var,))
-            goals = [g for g in goals if g != action] + [action]
-        return var, goals
+    def goals(self, desc: Description) -> tuple[Var, list[Term]]:
+        """The goals of 'pick up <desc>' (shared/goals.py, as the reasoner proves them)."""
+        _check(desc)
+        goals = command_goals(Command(verb="pick", object=desc))
+        assert isinstance(goals.object, Described)
+        return goals.object.var, list(goals.goals)
 
-    def _goals(self, desc: Description, v: Var, role: str | None, names) -> list[Term]:
-        if desc.ranking is not None:
-            raise NotImplementedError("rankings are not in the paper's goals")
-        goals = list(self._own(desc, v, role, _NO_CONTEXT))
-        for rel in desc.relations:
-            if rel.term in ("between", "region") or rel.frame != "robot":
-                raise NotImplementedError(f"{rel.term} in the {rel.frame} frame")
-            body: list[Term] = []
-            for ref in rel.references:
-                if ref == Description(noun="robot"):
-                    w, g = ROBOT, []
-                else:
-                    w = Var(next(names))
-                    g = self._goals(ref, w, None, names)
-                body += g + [Term("spatialpos", (v, w, rel.term))]
-            goals += [neg(conj(body))] if rel.negated else body
-        return goals
-
-    def resolve(self, desc: Description, role: str | None = "pick") -> tuple[str, ...]:
+    def resolve(self, desc: Description) -> tuple[str, ...]:
         """Sorted distinct objects the description fits, as the resolver returns them."""
-        var, goals = self.goals(desc, role)
+        var, goals = self.goals(desc)
         goal = Term(":", (MODULE, conj(goals)))
 
         def job(e):
@@ -94,8 +72,8 @@ class PaperDesign:
         PaperDesign._registered = self
         return tuple(sorted(set(self.kb.engine.run(job))))
 
-    def rendered(self, desc: Description, role: str | None = "pick") -> str:
-        return render(conj(self.goals(desc, role)[1]))
+    def rendered(self, desc: Description) -> str:
+        return command_goals(Command(verb="pick", object=desc)).text
 
     def pair(self, figure, reference, relation) -> bool:
         f = self.boxes.get(_atom(figure))
@@ -106,12 +84,15 @@ class PaperDesign:
         return scalar.score_pair(f, r, _atom(relation), self.config)[1]
 
 
-class _NoContext:
-    it: tuple[str, ...] = ()
-    selection: tuple[str, ...] = ()
-
-
-_NO_CONTEXT = _NoContext()
+def _check(desc: Description) -> None:
+    """Only what the paper's goals have."""
+    if desc.ranking is not None:
+        raise NotImplementedError("rankings are not in the paper's goals")
+    for rel in desc.relations:
+        if rel.term in ("between", "region") or rel.frame != "robot":
+            raise NotImplementedError(f"{rel.term} in the {rel.frame} frame")
+        for ref in rel.references:
+            _check(ref)
 
 
 def _atom(value) -> str | None:

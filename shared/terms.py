@@ -1,8 +1,9 @@
-"""Prolog goals as plain Python values, built from the logical form of a command.
+"""Prolog terms as plain Python values.
 
-A goal is a `Term` tree of atoms (str), integers, `Var`s and compound terms. It is rendered
-as text only for people (`render`, in the paper's form) and turned into pyswip terms only on
-the Prolog thread (`to_pyswip`): user words are atoms, never parsed Prolog text.
+A goal is a `Term` tree of atoms (str), integers, floats, `Var`s, lists (tuples) and compound
+terms. shared/goals.py builds them from the logical form of a command; they are rendered as
+text for people (`render`, in the paper's form) and turned into pyswip terms only on the
+reasoner's Prolog thread: user words are atoms, never parsed Prolog text.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ class Term:
     args: tuple["Value", ...] = ()
 
 
-Value = Union[str, int, Var, Term, tuple]
+Value = Union[str, int, float, Var, Term, tuple]
 """A tuple of values is a Prolog list."""
 
 _BARE = re.compile(r"^[a-z][A-Za-z0-9_]*$")
@@ -53,8 +54,8 @@ def render_value(v: Value) -> str:
         return v.name
     if isinstance(v, bool):
         return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
+    if isinstance(v, (int, float)):
+        return repr(v)
     if isinstance(v, tuple):
         return "[" + ",".join(render_value(x) for x in v) + "]"
     if isinstance(v, Term):
@@ -73,26 +74,9 @@ def render(goal: Term) -> str:
         inner = goal.args[0]
         body = render(inner)
         return f"\\+ ({body})" if inner.name == "," else f"\\+ {body}"
+    if goal.name == "findall" and len(goal.args) == 3:  # findall(X, (body), Xs)
+        template, body, bag = goal.args
+        return f"findall({render_value(template)}, ({render(body)}), {render_value(bag)})"
     if not goal.args:
         return render_value(goal.name)
     return f"{goal.name}(" + ",".join(render_value(a) for a in goal.args) + ")"
-
-
-def to_pyswip(value: Value, engine, env: dict[str, object]):
-    """The pyswip term of a value. Must run on the Prolog thread; `env` maps variable names
-    to pyswip Variables so a variable is shared across the whole goal."""
-    if isinstance(value, Var):
-        if value.name not in env:
-            env[value.name] = engine.Variable()
-        return env[value.name]
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, str)):
-        return value
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, tuple):
-        return [to_pyswip(v, engine, env) for v in value]
-    if not value.args:
-        return engine.f(value.name, 0)()
-    return engine.f(value.name, len(value.args))(*(to_pyswip(a, engine, env) for a in value.args))
