@@ -9,9 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from shared import messages as m
 from shared.bus import MemoryBus, MemoryHub
-from shared.scene import PAPER_SCENE, load_scene
+from shared.scene import PAPER_SCENE, load_scene, scene_state
 
 SERVICES = ("sim", "spatial", "language", "motion", "reasoning")
 """Activation order: the sim publishes the scene first; the reasoner asks last."""
@@ -40,8 +39,7 @@ def build(scene_path: str | Path = PAPER_SCENE, *, sim: bool = True, rapid_out: 
     bad scene."""
     scene_path = Path(scene_path)
     scene = load_scene(scene_path)
-    initial = m.SceneState(header=m.Header(stamp_ns=0, seq=0, source="scene"), scene=scene.name,
-                           objects=scene.objects)
+    initial = scene_state(scene_path)
     hub = hub or MemoryHub()
     stack = InProcessStack(hub)
     for name in services:
@@ -90,14 +88,10 @@ def node_for(name, bus, scene_path, scene, initial, sim=True, rapid_out=None, pe
         import tempfile
 
         from services.tts.config import load_config as tts_config
-        from services.tts.core import TtsCore
-        from services.tts.engines import build_engine as tts_engine
-        from services.tts.node import TtsNode
+        from services.tts.node import TtsNode, build_core
 
         config = tts_config(out=tempfile.mkdtemp(prefix="benchtalk-tts-"), play="never")
-        core = TtsCore(tts_engine(config.engine, config.voice, config.speed), config.bus_rate_hz,
-                       config.chunk_s)
-        return TtsNode(bus, core, config, False)
+        return TtsNode(bus, build_core(config), config, False)
     if name == "reasoning":
         from services.reasoning.node import build_node
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from shared.messages import OBJECT_TYPES, SceneObject
+from shared.messages import OBJECT_TYPES, Header, SceneObject, SceneState
 
 ID_PATTERN = re.compile(r"^[A-Za-z0-9_]+$")
 REQUIRED = ("id", "type", "position", "size")
@@ -346,3 +346,11 @@ def shape_mismatch(obj: SceneObject, hole: SceneObject) -> str | None:
         return None
     what = f"{obj.id} is {obj_shape}" if obj_shape else f"{obj.id} has no shape I know"
     return f"{what} and {hole.id} is a {hole_shape} hole."
+
+
+def scene_state(path: str | Path, source: str = "scene") -> SceneState:
+    """A scene file as the SceneState the sim would publish (stamp 0): what a service starts
+    from before the sim's first. Raises SceneError."""
+    scene = load_scene(path)
+    return SceneState(header=Header(stamp_ns=0, seq=0, source=source), scene=scene.name,
+                      objects=scene.objects)

@@ -26,7 +26,8 @@ from deploy import dialogues
 from deploy.inproc import build, node_for
 from deploy.stack import ROUTER, Supervisor, load_stack
 from services.motion.config import MotionConfig
-from services.motion.node import MotionNode, scene_state
+from services.motion.node import MotionNode
+from shared.scene import scene_state
 from deploy.chat import Conversation
 from services.sim.core import SimCore, SimMemory
 from shared import messages as m

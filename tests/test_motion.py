@@ -20,7 +20,8 @@ from services.motion.config import MotionConfig
 from services.motion.core import MotionCore
 from services.motion.geometry import Rect, footprint, top_rotation
 from services.motion.kinematics import Arm
-from services.motion.node import MotionNode, scene_state
+from services.motion.node import MotionNode
+from shared.scene import scene_state
 from services.motion.planner import Planner
 from services.motion.plans import Plan, Refusal, World, top
 from shared.bus import MemoryBus

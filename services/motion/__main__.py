@@ -27,13 +27,13 @@ def main(argv=None) -> int:
     setup_logging(args.log_level)
 
     from services.motion.config import MotionConfig
-    from services.motion.node import MotionNode, scene_state
-    from shared.scene import SceneError
+    from services.motion.node import MotionNode
+    from shared.scene import SceneError, scene_state
 
     try:
         kw = {"model": args.model} if args.model else {}
         cfg = MotionConfig(rapid_out=args.rapid_out, no_sim=args.no_sim, **kw).check()
-        scene = scene_state(args.scene) if args.scene else None
+        scene = scene_state(args.scene, source="motion") if args.scene else None
     except (ValueError, SceneError) as exc:
         log.error("cannot start motion reason=%s", str(exc).replace("\n", "; "))
         return 2

@@ -34,14 +34,13 @@ def _plan(args) -> int:
     from services.motion.config import MotionConfig
     from services.motion.core import MotionCore
     from services.motion.kinematics import Arm
-    from services.motion.node import scene_state
     from services.motion.planner import Planner
     from services.motion.plans import Refusal
     from shared.bus import Stamper
-    from shared.scene import SceneError
+    from shared.scene import SceneError, scene_state
 
     try:
-        scene = scene_state(args.scene)
+        scene = scene_state(args.scene, source="motion")
     except SceneError as exc:
         print(f"cannot load the scene:\n{exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

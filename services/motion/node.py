@@ -32,17 +32,9 @@ from shared.messages import (
     MOTION_REQUEST, QUEUE, RAPID, RAPID_GET, SCENE, SCENE_GET, SIM_EVENT, ExecutionEvent, Header,
     MotionRequest, MotionResult, RapidModule, RapidRequest, SceneRequest, SceneState,
 )
-from shared.scene import load_scene
 from shared.state import StateFile
 
 log = logging.getLogger(__name__)
-
-
-def scene_state(path: str | Path, source: str = "motion") -> SceneState:
-    """A scene file as the SceneState the sim would publish (stamp 0). Raises SceneError."""
-    scene = load_scene(path)
-    return SceneState(header=Header(stamp_ns=0, seq=0, source=source), scene=scene.name,
-                      objects=scene.objects)
 
 
 class MotionNode:

@@ -19,19 +19,16 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     setup_logging(args.log_level)
     from services.reasoning.node import build_node
-    from shared import messages as m
-    from shared.scene import SceneError, load_scene
+    from shared.scene import SceneError, scene_state
 
     initial = None
     if args.scene is not None:
         try:
-            scene = load_scene(args.scene)
+            initial = scene_state(args.scene)
         except SceneError as exc:
             for problem in exc.problems:
                 log.error("cannot start service=reasoning reason=%s", problem)
             return 2
-        initial = m.SceneState(header=m.Header(stamp_ns=0, seq=0, source="scene"),
-                               scene=scene.name, objects=scene.objects)
     return run_service("reasoning", lambda bus: build_node(bus, scene=initial, state_dir=args.state),
                        args.connect)
 

@@ -10,9 +10,8 @@ import sys
 from shared.service import add_bus_args, run_service, setup_logging
 
 from .config import PLAY_MODES, ConfigError, load_config
-from .core import TtsCore
-from .engines import ENGINES, TtsError, build_engine
-from .node import TtsNode, output_device_available
+from .engines import ENGINES, TtsError
+from .node import TtsNode, build_core, output_device_available
 
 log = logging.getLogger(__name__)
 
@@ -33,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = load_config(engine=args.engine, voice=args.voice, speed=args.speed,
                              out=args.out, play=args.play, bus_rate_hz=args.bus_rate)
-        engine = build_engine(config.engine, config.voice, config.speed)
+        core = build_core(config)
     except (ConfigError, TtsError) as exc:
         for line in str(exc).splitlines():
             log.error("cannot start service=tts reason=%s", line)
@@ -42,7 +41,6 @@ def main(argv: list[str] | None = None) -> int:
     if config.play == "always" and not device:
         log.error("cannot start service=tts reason=--play always but there is no output device")
         return 2
-    core = TtsCore(engine, config.bus_rate_hz, config.chunk_s)
     return run_service("tts", lambda bus: TtsNode(bus, core, config, device), args.connect)
 
 

@@ -17,7 +17,7 @@ from shared.messages import REPLY, TTS_AUDIO, AudioChunk, Reply
 
 from .config import TtsConfig
 from .core import TtsCore
-from .engines import TtsError
+from .engines import TtsError, build_engine
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +59,13 @@ class Player:
     def close(self) -> None:
         self._queue.put(None)
         self._thread.join(timeout=30)
+
+
+def build_core(config: TtsConfig) -> TtsCore:
+    """The tts core as its own process (__main__) and the in-process stack configure it: the
+    configured engine. Raises TtsError when the engine cannot start."""
+    return TtsCore(build_engine(config.engine, config.voice, config.speed), config.bus_rate_hz,
+                   config.chunk_s)
 
 
 class TtsNode:
