@@ -18,14 +18,13 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from tests.bench.calibration import REFERENCE_UNIT_MS, unit_ms
+from tests.bench.calibration import REFERENCE_UNIT_MS, python_unit, unit_ms
 from tests.bench.common import Figure, calibrated_figure, iqr, median, p99
 
 SEED = 1
 TARGET_EXACT = 98.0
 TARGET_REJECT = 90.0
 TARGET_RTF = 0.1
-UNIT_EVERY = 11
 TARGET_OVER_DECODE = 1.3
 """From the end of the audio, the service (chunks collected, decode, judgement, the message)
 takes at most 30 % more than the engine's own decode of the same audio."""
@@ -48,13 +47,30 @@ class Row:
     wrong_accepted: int = 0
     audio_s: float = 0.0
     decode_s: float = 0.0
-    units_ms: list = field(default_factory=list)
-    """The calibration unit (tests/bench/calibration.py), timed between the decodes."""
+    paired: list = field(default_factory=list)
+    """Per decode: its real-time factor over the calibration unit (tests/bench/calibration.py)
+    timed just before it, in the same share of the CPU."""
     misses: list = field(default_factory=list)
 
     @property
     def rtf(self) -> float:
         return self.decode_s / self.audio_s if self.audio_s else 0.0
+
+
+def _decode(core, audio, row: Row):
+    """Decode, counting its time; the calibration unit is timed just before, so that the
+    two share the machine's state (its load, its clock) and their ratio carries neither."""
+    t0 = time.perf_counter()
+    python_unit()
+    unit_ms = (time.perf_counter() - t0) * 1e3
+    t0 = time.perf_counter()
+    heard = core.decode(audio)
+    took = time.perf_counter() - t0
+    seconds = len(audio) / 16000
+    row.decode_s += took
+    row.audio_s += seconds
+    row.paired.append(took / seconds / unit_ms)
+    return heard
 
 
 def edit_distance(a: list[str], b: list[str]) -> int:
@@ -97,13 +113,8 @@ def measure_pocketsphinx(progress: bool = True) -> list[Row]:
         row = Row("pocketsphinx", voice.label)
         for text in COMMANDS:
             audio = speaker.render(text, voice, SEED)
-            t0 = time.perf_counter()
-            heard = core.decode(audio)
-            row.decode_s += time.perf_counter() - t0
-            row.audio_s += len(audio) / 16000
+            heard = _decode(core, audio, row)
             row.sentences += 1
-            if row.sentences % UNIT_EVERY == 0:
-                row.units_ms.append(unit_ms(short=False))
             row.words += len(text.split())
             row.errors += edit_distance(text.split(), heard.text.split())
             if heard.text == text:
@@ -118,13 +129,8 @@ def measure_pocketsphinx(progress: bool = True) -> list[Row]:
                     row.wrong_accepted += 1
         for text in OUT_OF_GRAMMAR:
             audio = speaker.render(text, voice, SEED)
-            t0 = time.perf_counter()
-            heard = core.decode(audio)
-            row.decode_s += time.perf_counter() - t0
-            row.audio_s += len(audio) / 16000
+            heard = _decode(core, audio, row)
             row.oog += 1
-            if row.oog % UNIT_EVERY == 0:
-                row.units_ms.append(unit_ms(short=False))
             row.rejected += not heard.accepted
         rows.append(row)
         if progress:
@@ -272,14 +278,15 @@ def figures(rows: list[Row], latency: Latency) -> list[Figure]:
                                100.0 * r.wrong_accepted / r.sentences, "%", None, "lower"))
         figs.append(Figure(f"{base}: real-time factor", r.rtf, "x",
                            note=f"decode time over the audio's duration ({r.audio_s:.0f} s)"))
-        if default and r.units_ms:
+        if default and r.paired:
             # An absolute target (10x faster than speech) checked against the calibration:
             # the factor as it would be on the README's machine.
             figs.append(Figure(f"{base}: real-time factor against the calibration",
-                               r.rtf * REFERENCE_UNIT_MS / median(r.units_ms), "x", TARGET_RTF, "lower",
+                               median(r.paired) * REFERENCE_UNIT_MS, "x", TARGET_RTF, "lower",
                                note="as on the README's machine",
-                               reference=f"the audio's duration x the calibration unit, "
-                               f"timed every {UNIT_EVERY} decodes"))
+                               reference="each decode's factor over the calibration unit timed "
+                               "just before it, the median", spread=tuple(
+                                   x * REFERENCE_UNIT_MS for x in iqr(r.paired))))
     if latency.service:
         over_decode = [a / b for a, b in zip(latency.service, latency.decode)]
         n = len(latency.service)
