@@ -25,6 +25,7 @@ from typing import Any, Callable
 
 import msgspec
 
+from shared.clock import Clock, ManualClock, WallClock
 from shared.messages import (
     Header,
     Message,
@@ -225,6 +226,8 @@ class MemoryHub:
     def __init__(self) -> None:
         self.subs: list[tuple[str, RawHandler]] = []
         self.services: dict[str, tuple[Service, Callable, Bus]] = {}
+        self.clock = ManualClock()
+        """The endpoints' one time: it stands still until a test advances it."""
         self.alive: set[str] = set()
         self.watchers: list[Callable[[str, bool], None]] = []
         self._queue: collections.deque = collections.deque()
@@ -249,6 +252,7 @@ class MemoryBus(Bus):
     def __init__(self, source: str, hub: MemoryHub | None = None):
         super().__init__(source)
         self.hub = hub or MemoryHub()
+        self.clock: Clock = self.hub.clock
 
     def endpoint(self, source: str) -> "MemoryBus":
         """Another service's bus on the same hub."""
@@ -418,6 +422,8 @@ class ZenohBus(Bus):
         self._publishers: dict[str, Any] = {}
         self._local: dict[str, Callable] = {}
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.clock: Clock = WallClock(self.call_soon)
+        """Timers run their callbacks on the dispatcher thread, like every input."""
         self._worker = threading.Thread(target=self._run, name=f"bus-{source}", daemon=True)
         self._thread_id: int | None = None
         self._closed = False

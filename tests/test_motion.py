@@ -596,7 +596,9 @@ def test_a_step_the_sim_never_reports_fails_after_its_timeout(arm):
     h.ask("execute")
     wait = h.core.wait
     assert (wait.command_id, wait.step) == ("c1", 0) and wait.seconds > MotionConfig().step_timeout
-    h.node._on_timeout("c1", 0)
+    clock = h.bus.hub.clock  # the in-memory bus's time stands still until advanced
+    assert clock.advance(wait.seconds - 0.01) == 0 and h.events()[-1][1] != "failed"
+    assert clock.advance(0.02) == 1
     assert h.events()[-1][1] == "failed" and "did not report step 0" in h.got[MOTION_EVENT.key][-1].detail
     assert h.core.wait is None and h.core.queued() == ()
 

@@ -237,3 +237,35 @@ def test_the_unit_tier_is_fast(language):
         t.say(line)
     t.end("done")
     assert time.perf_counter() - start < 10.0
+
+
+def test_the_core_keeps_the_execution_and_gives_the_reply_at_its_end(language):
+    """The execute turn's bookkeeping is the dialogue's: commands done are counted as
+    motion's events say (in queue order, whatever order they come in), it survives a
+    memory round trip (a restarted reasoner), and the end gives the turn and its reply."""
+    t = Talk(language)
+    t.say("Select all red objects.")
+    t.say("Apply selection.")
+    t.say("Put selection into cassette.")
+    assert t.say("Execute") is None
+    ex = t.dialogue.execution
+    assert ex is not None and ex.command.turn == t.turn and ex.running == tuple(t.motion.queue)
+    xid = t.dialogue.state.execute_id
+
+    def event(cid, status):
+        return m.ExecutionEvent(header=m.Header(stamp_ns=5, seq=0, source="motion"),
+                                command_id=cid, status=status)
+
+    ids = [c.id for c in ex.running]
+    assert t.dialogue.on_motion_event(event(ids[0], "started")) is None
+    assert t.dialogue.on_motion_event(event(ids[2], "done")) is None
+    assert t.dialogue.on_motion_event(event(ids[0], "done")) is None
+    assert t.dialogue.on_motion_event(event(ids[0], "done")) is None  # sent again: once
+    assert [c.id for c in t.dialogue.execution.done] == [ids[2], ids[0]]
+    memory = m.decode(m.encode(t.dialogue.memory()), type(t.dialogue.memory()))
+    again = Talk(language)
+    again.dialogue.restore(memory)
+    pc, say = again.dialogue.on_motion_event(event(xid, "failed"))
+    assert pc.turn == t.turn and pc.utterance == "Execute" and say.kind == "failed"
+    assert [c.id for c in say.done] == [ids[0], ids[2]]  # queue order
+    assert again.dialogue.execution is None and again.dialogue.on_motion_event(event(xid, "done")) is None

@@ -11,14 +11,14 @@ queue, the done ids, an execution under way. Whenever the sim comes (back) on th
 an execution waits for a step, that step's trajectory is sent again: the sim answers with
 the step's event if it already ran, or runs it now (a restarted sim, a router restart).
 
-The core never reads the clock; the only wall time here is the step timeout (a sim that
-never reports a step), and the RAPID module file written on execute.
+The core never reads the clock; the only time here is the step timeout (a sim that never
+reports a step), on the bus's clock (shared/clock.py: the wall clock on Zenoh, a manual one in
+memory), and the RAPID module file written on execute.
 """
 
 from __future__ import annotations
 
 import logging
-import threading
 from pathlib import Path
 
 import msgspec
@@ -27,6 +27,7 @@ from services.motion.config import MotionConfig
 from services.motion.core import MotionCore, MotionMemory, Out, Wait
 from services.motion.kinematics import Arm
 from services.motion.planner import Planner
+from shared.clock import Timer
 from shared.bus import Bus, BusError, BusTimeout
 from shared.messages import (
     MOTION_REQUEST, QUEUE, RAPID, RAPID_GET, SCENE, SCENE_GET, SIM_EVENT, ExecutionEvent, Header,
@@ -46,7 +47,7 @@ class MotionNode:
         self.core = MotionCore(Planner(arm, cfg), cfg, bus.header, scene)
         self.scene_timeout = scene_timeout
         self._handles: list = []
-        self._timer: threading.Timer | None = None
+        self._timer: Timer | None = None
         self._timed: Wait | None = None
         self._closed = False
         self._state = StateFile(state_dir, "motion", MotionMemory)
@@ -151,13 +152,10 @@ class MotionNode:
             self._timer.cancel()
             self._timer = None
         self._timed = wait
-        call_soon = getattr(self.bus, "call_soon", None)
-        if wait is None or call_soon is None or self._closed:
+        if wait is None or self._closed:
             return
-        self._timer = threading.Timer(wait.seconds, call_soon,
-                                      (self._on_timeout, wait.command_id, wait.step))
-        self._timer.daemon = True
-        self._timer.start()
+        self._timer = self.bus.clock.after(wait.seconds, self._on_timeout, wait.command_id,
+                                           wait.step)
 
     def close(self) -> None:
         self._closed = True

@@ -104,12 +104,23 @@ class State(msgspec.Struct, kw_only=True):
     last_turn: int = 0
 
 
+class Execution(msgspec.Struct, kw_only=True):
+    """The execute turn under way: its command (whose reply waits for the execution's end),
+    the queue when it started (QUEUE updates may overtake the events), and its commands done
+    so far, as motion's events said."""
+
+    command: ParsedCommand
+    running: tuple[QueuedCommand, ...] = ()
+    done: tuple[QueuedCommand, ...] = ()
+
+
 class DialogueMemory(msgspec.Struct, kw_only=True):
-    """What a restarted reasoner takes back: the dialogue's state and the declared words
-    (word -> the objects it was declared of, sorted)."""
+    """What a restarted reasoner takes back: the dialogue's state, the declared words
+    (word -> the objects it was declared of, sorted) and the execution under way."""
 
     state: State
     declared: dict[str, tuple[str, ...]] = {}
+    execution: Execution | None = None
 
 
 @dataclass
@@ -119,6 +130,7 @@ class Dialogue:
     motion: MotionClient
     state: State = field(default_factory=State)
     scene: dict[str, SceneObject] = field(default_factory=dict)
+    execution: Execution | None = None
 
     def __post_init__(self) -> None:
         self.resolver = Resolver(self.kb, self.spatial)
@@ -126,13 +138,15 @@ class Dialogue:
     # -- what survives a restart ----------------------------------------------------------------
     def memory(self) -> DialogueMemory:
         return DialogueMemory(state=msgspec.structs.replace(self.state),
-                              declared={w: tuple(sorted(ids)) for w, ids in sorted(self.kb.declared.items())})
+                              declared={w: tuple(sorted(ids)) for w, ids in sorted(self.kb.declared.items())},
+                              execution=self.execution)
 
     def restore(self, mem: DialogueMemory) -> None:
         """Take back a memory; call it before the first scene so the declared words are
         asserted with their objects."""
         self.state = msgspec.structs.replace(mem.state)
         self.kb.declared = {w: set(ids) for w, ids in mem.declared.items()}
+        self.execution = mem.execution
 
     def resume(self) -> MotionResult | None:
         """The running execute asked again (same id; the node gives the same stamp): motion
@@ -157,7 +171,33 @@ class Dialogue:
         handler: Callable[[Command, int], Say | None] = getattr(self, f"_{cmd.verb}", None)
         if handler is None:
             return Say(f"I cannot do '{cmd.verb}' yet.", "error")
-        return handler(cmd, pc.turn)
+        say = handler(cmd, pc.turn)
+        if say is None:  # an execution started: its reply comes with its end
+            self.execution = Execution(command=pc, running=self.state.queue)
+        return say
+
+    def on_motion_event(self, event: ExecutionEvent) -> tuple[ParsedCommand, Say | None] | None:
+        """One of motion's execution events. A queued command done is counted; the end of
+        the execution (its own id done, or failed, or cancelled) gives the execute turn's
+        command and its reply. None while the execution goes on."""
+        ex = self.execution
+        if event.status in ("step_done", "started") or ex is None:
+            return None
+        if event.status == "done" and event.command_id and event.command_id != self.state.execute_id:
+            done = next((c for c in ex.running if c.id == event.command_id), None)
+            if done is not None and done not in ex.done:
+                self.execution = msgspec.structs.replace(ex, done=ex.done + (done,))
+            return None
+        return self.end_execution(event)
+
+    def end_execution(self, event: ExecutionEvent) -> tuple[ParsedCommand, Say | None] | None:
+        """The execution is over (as `event` says): the execute turn's command and reply."""
+        ex, self.execution = self.execution, None
+        if ex is None:
+            return None
+        # in queue order: after a restart, live events may come before the ones sent again
+        done = tuple(c for c in ex.running if c in ex.done)
+        return ex.command, self.on_execution(event, done)
 
     def on_execution(self, event: ExecutionEvent, done: tuple[QueuedCommand, ...]) -> Say | None:
         """An execution ended (done, failed or cancelled): the reply to its execute turn."""

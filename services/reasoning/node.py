@@ -90,13 +90,10 @@ class BusMotion:
 
 
 class ReasoningMemory(msgspec.Struct, kw_only=True):
-    """What reasoning.json holds. pending: the execute command whose reply waits for the
-    execution's end; running: the queue when it started; done: its commands done so far."""
+    """What reasoning.json holds: the dialogue's memory (with the execution under way), the
+    vocabulary's version and the bus's sequence numbers."""
 
     dialogue: DialogueMemory
-    pending: m.ParsedCommand | None = None
-    running: tuple[m.QueuedCommand, ...] = ()
-    done: tuple[m.QueuedCommand, ...] = ()
     vocab_version: int = 0
     seqs: dict[str, int] = {}
 
@@ -116,9 +113,6 @@ class ReasoningNode:
         self.kb = kb
         self.dialogue = Dialogue(self.kb, BusSpatial(bus, self.stamp), BusMotion(bus, self.stamp))
         self.handles: list = []
-        self._pending: m.ParsedCommand | None = None
-        self._done: list[m.QueuedCommand] = []
-        self._running: dict[str, m.QueuedCommand] = {}
         self._vocab_version = 0
         self._vocabulary: m.Vocabulary | None = None
         self._state = StateFile(state_dir, "reasoning", ReasoningMemory)
@@ -130,9 +124,6 @@ class ReasoningNode:
         if mem is None:
             return
         self.dialogue.restore(mem.dialogue)
-        self._pending = mem.pending
-        self._running = {c.id: c for c in mem.running}
-        self._done = list(mem.done)
         self._vocab_version = mem.vocab_version
         self.bus.stamper.restore(mem.seqs)
         s = self.dialogue.state
@@ -143,28 +134,28 @@ class ReasoningNode:
     def _save(self) -> None:
         if self._state.enabled:
             self._state.save(ReasoningMemory(
-                dialogue=self.dialogue.memory(), pending=self._pending,
-                running=tuple(self._running.values()), done=tuple(self._done),
-                vocab_version=self._vocab_version, seqs=self.bus.stamper.state()))
+                dialogue=self.dialogue.memory(), vocab_version=self._vocab_version,
+                seqs=self.bus.stamper.state()))
 
     def on_alive(self, name: str, alive: bool) -> None:
         if not alive:
             return
         if name == "language" and self._vocabulary is not None:
             self.bus.publish(m.VOCABULARY, self._vocabulary)
-        elif name == "motion" and self._pending is not None and self.dialogue.state.executing is not None:
+        elif name == "motion" and self.dialogue.execution is not None and self.dialogue.state.executing is not None:
             self._resume()
 
     def _resume(self) -> None:
-        self.stamp.ns = self._pending.header.stamp_ns
+        pending = self.dialogue.execution.command
+        self.stamp.ns = pending.header.stamp_ns
         try:
             result = self.dialogue.resume()
         except (BusTimeout, BusError) as exc:
-            log.warning("execute not asked again turn=%d reason=%s", self._pending.turn, exc)
+            log.warning("execute not asked again turn=%d reason=%s", pending.turn, exc)
             return
         if result is None:
             return
-        log.info("execute asked again turn=%d execution=%s reason=%s", self._pending.turn,
+        log.info("execute asked again turn=%d execution=%s reason=%s", pending.turn,
                  result.execution or "-", result.reason)
         if result.execution == "empty":  # motion forgot it and holds nothing: it is over
             self._end_execution(m.ExecutionEvent(
@@ -226,34 +217,25 @@ class ReasoningNode:
         if self.kb.version != words_before:
             self._publish_vocabulary(pc.header.stamp_ns)
         if say is None:  # an execution started; its reply comes with its end
-            self._pending = pc
-            self._done = []
-            # the queue as it was when execute started: QUEUE updates may overtake the events
-            self._running = {c.id: c for c in self.dialogue.state.queue}
             self._save()
             return
         self._say(pc.utterance, pc.turn, say)
 
     def on_motion_event(self, ev: m.ExecutionEvent) -> None:
-        if ev.status == "step_done" or ev.status == "started":
-            return
-        # a queued command's own "done" (the execution's own id ends the whole run)
-        if ev.status == "done" and ev.command_id and ev.command_id != self.dialogue.state.execute_id:
-            done = self._running.get(ev.command_id)
-            if done is not None and done not in self._done:
-                self._done.append(done)
-                self._save()
-            return
-        self._end_execution(ev)
+        before = self.dialogue.execution
+        self._reply_to_end(ev, self.dialogue.on_motion_event(ev), before)
 
     def _end_execution(self, ev: m.ExecutionEvent) -> None:
-        if self._pending is None:
+        before = self.dialogue.execution
+        self._reply_to_end(ev, self.dialogue.end_execution(ev), before)
+
+    def _reply_to_end(self, ev: m.ExecutionEvent, ended, before) -> None:
+        if ended is None:
+            if self.dialogue.execution is not before:  # a command done: counted
+                self._save()
             return
         self.stamp.ns = ev.header.stamp_ns
-        # in queue order: after a restart, live events may come before the ones sent again
-        done = tuple(c for c in self._running.values() if c in self._done)
-        say = self.dialogue.on_execution(ev, done)
-        pc, self._pending = self._pending, None
+        pc, say = ended
         if say is not None:
             self._say(pc.utterance, pc.turn, say)
         else:
