@@ -79,6 +79,10 @@ def _listing(names: Sequence[str], limit: int = 40) -> str:
 # The scene as arrays
 
 
+ROWS_KEPT = 256
+"""How many gathered sets of rows a scene model keeps (then it starts again)."""
+
+
 @dataclass(frozen=True)
 class Frame:
     """The frame of reference of a query: a yaw about z and an origin (the viewer)."""
@@ -193,6 +197,10 @@ class SceneModel:
         region = config.kernels["region"]
         self._region_shape = (region.sigma_angle, region.reach, region.fade, region.offset,
                               region.near)
+        self._kernels: dict[tuple, tuple[Kernel, ...]] = {}
+        self._rows: dict[tuple[tuple[str, ...], Frame], Rows] = {}
+        """Rows already gathered (a dialogue asks about the same sets again and again); their
+        arrays are read-only, so no query can change another's."""
 
     @classmethod
     def from_scene(cls, scene, config: SpatialConfig,
@@ -242,6 +250,37 @@ class SceneModel:
     # -- rows
     def rows(self, ids: Sequence[str], frame: Frame) -> Rows:
         """The boxes of `ids` in `frame`; raises SpatialError naming an unknown id."""
+        key = (tuple(ids), frame)
+        rows = self._rows.get(key)
+        if rows is None:
+            rows = self._gather(key[0], frame)
+            for value in vars(rows).values():
+                if isinstance(value, np.ndarray):
+                    value.setflags(write=False)
+            if len(self._rows) >= ROWS_KEPT:
+                self._rows.clear()
+            self._rows[key] = rows
+        return rows
+
+    def forget(self) -> None:
+        """Drop the rows and kernels kept (what a first query costs)."""
+        self._rows.clear()
+        self._kernels.clear()
+
+    def kernels(self, R: Rows, frame: Frame, relation: str,
+                region_name: str | None = None) -> tuple[Kernel, ...]:
+        """The kernels of a relation around references R (kept, like the rows: the messages
+        are immutable)."""
+        key = (R.ids, frame, relation, region_name)
+        found = self._kernels.get(key)
+        if found is None:
+            found = tuple(kernels_for(None, R, frame, relation, self.config, region_name))
+            if len(self._kernels) >= ROWS_KEPT:
+                self._kernels.clear()
+            self._kernels[key] = found
+        return found
+
+    def _gather(self, ids: tuple[str, ...], frame: Frame) -> Rows:
         idx: list[int] = []
         regions: list[tuple[int, str, str]] = []
         for pos, oid in enumerate(ids):
@@ -771,9 +810,8 @@ def evaluate(model: SceneModel | None, q: SpatialQuery) -> Result:
     references = references or model.object_ids()
     R = model.rows(references, frame)
     score, holds = _two_place(model, F, R, frame, relation, region_name)
-    kernels = kernels_for(F, R, frame, relation, model.config, region_name)
     return Result(relation, figures, references, (), (F.key, R.key), score, holds,
-                  tuple(kernels))
+                  model.kernels(R, frame, relation, region_name))
 
 
 def _between(model: SceneModel, F: Rows, refs: tuple[str, ...], refs2: tuple[str, ...],

@@ -29,8 +29,13 @@ def run() -> list[Figure]:
     fb = scalar.boxes(paper.rows(figures, ROBOT_FRAME))
     rb = scalar.boxes(paper.rows(blues, ROBOT_FRAME))
 
+    def cold():  # a query whose rows and kernels the model has not kept yet
+        paper.forget()
+        return answer(paper, q, header)
+
     small = interleave({
         "answer": lambda: answer(paper, q, header),
+        "cold": cold,
         "scores": lambda: score_matrix(paper, "behind", figures, blues),
         "loop": lambda: scalar.score_loop(fb, rb, "behind", cfg),
     }, rounds=15, per_round=100, warmup=50)
@@ -61,7 +66,10 @@ def run() -> list[Figure]:
                      better="higher", note=f"{len(ids) ** 2:,} pairs, {int(holds.sum()):,} hold; "
                      "the loop timed on a tenth of the figures, scaled"),
         Figure("spatial: paper query, core answer, median", small.median("answer"), "ms",
-               note=f"p99 {small.p99('answer'):.3g} ms"),
+               note=f"p99 {small.p99('answer'):.3g} ms; the same query again: its rows and "
+               "kernels kept"),
+        Figure("spatial: paper query, core answer asked the first time, median",
+               small.median("cold"), "ms", note="rows and kernels gathered anew"),
         Figure("spatial: paper query, scores only, median", small.median("scores"), "ms"),
         Figure("spatial: paper query, per-pair loop, median", small.median("loop"), "ms"),
         Figure("spatial: 1,000-object scene, all pairs, one term, median", large.median("scores"), "ms"),
