@@ -727,3 +727,54 @@ def json_schema(cls: type) -> dict:
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["title"] = schema_name(cls)
     return schema
+
+
+# --------------------------------------------------------------------------------------------
+# A live cell: parts put down, taken away and moved while the stack runs (issue 19).
+# The sim is the authority: it applies an edit to the running model, or refuses it, and
+# answers on SCENE_EDIT and publishes the outcome on SCENE_EDITED (after the new SceneState).
+
+EditAction = Literal["add", "remove", "move"]
+
+
+class SceneEdit(Message, frozen=True, kw_only=True):
+    """Ask the sim to change the cell.
+
+    action: add (object: the new part, the scene contract's fields) | remove (id) | move (id,
+      position, and yaw when given; the part is put there at rest).
+    edit_id: chosen by the sender, echoed in the result.
+    position: for move: the part's new centre, metres, robot base frame.
+    yaw: for move: its new rotation about z, radians; None keeps the current one.
+    """
+
+    action: EditAction
+    edit_id: str = ""
+    object: SceneObject | None = None
+    id: str = ""
+    position: tuple[float, float, float] | None = None
+    yaw: float | None = None
+
+
+class SceneEditResult(Message, frozen=True, kw_only=True):
+    """The sim's answer to a SceneEdit, also published on SCENE_EDITED for every service.
+
+    ok: the edit was applied (the SceneState published just before holds it); false: nothing
+      changed and `reason` says why (duplicate id, unknown id, overlap, off the bench, ...).
+    id: the object edited. object: for add and move, the object as it is now; for remove, as
+      it was when removed; None when refused.
+    held: the edit touched the object in the gripper (it is no longer held).
+    """
+
+    edit_id: str
+    action: str
+    ok: bool
+    id: str = ""
+    reason: str = ""
+    object: SceneObject | None = None
+    held: bool = False
+
+
+SCENE_EDITED = Topic(_k("sim", "edited"), SceneEditResult)
+SCENE_EDIT = Service(_k("sim", "edit"), SceneEdit, SceneEditResult)
+TOPICS = (*TOPICS, SCENE_EDITED)  # the key tables above were made before this block
+SERVICES = (*SERVICES, SCENE_EDIT)

@@ -150,19 +150,9 @@ class SimCore:
         self.model.opt.timestep = config.timestep
         self.data = mujoco.MjData(self.model)
         self.dt_ns = int(round(config.timestep * 1e9))
-        m = self.model
-        self._arm_q = np.array([m.joint(n).qposadr[0] for n in robot.JOINTS])
-        self._arm_v = np.array([m.joint(n).dofadr[0] for n in robot.JOINTS])
-        self._finger_q = np.array([m.joint(n).qposadr[0] for n in robot.FINGERS])
-        self._finger_v = np.array([m.joint(n).dofadr[0] for n in robot.FINGERS])
-        self._arm_u = np.array([m.actuator(n).id for n in robot.JOINTS])
-        self._finger_u = np.array([m.actuator(n).id for n in robot.FINGERS])
-        self._finger_geoms = {m.geom(n).id: n for n in robot.FINGERS}
-        self._tcp_site = m.site(robot.TCP).id
-        self.objects = {f.id: f for f in cell.free}
-        self._body = {oid: m.body(mj_name(oid)).id for oid in self.objects}
-        self._geom = {oid: m.geom(mj_name(oid)).id for oid in self.objects}
-        self._geom_object = {g: oid for oid, g in self._geom.items()}
+        self._index()
+        self.edited: dict[str, str] = {}
+        """Parts a scene edit took away or moved (services/sim/edits.py), for a step's reason."""
         self._joint_every = max(1, int(round(1.0 / (config.joint_rate_hz * config.timestep))))
 
         self.target = np.array(robot.HOME, dtype=float)
@@ -189,6 +179,22 @@ class SimCore:
         self.joint_state = self._make_joints()
         self.checkpointing = False
         self.checkpoint: SimMemory | None = None
+
+    def _index(self) -> None:
+        """Ids and addresses in the model (again after a scene edit recompiles it)."""
+        m = self.model
+        self._arm_q = np.array([m.joint(n).qposadr[0] for n in robot.JOINTS])
+        self._arm_v = np.array([m.joint(n).dofadr[0] for n in robot.JOINTS])
+        self._finger_q = np.array([m.joint(n).qposadr[0] for n in robot.FINGERS])
+        self._finger_v = np.array([m.joint(n).dofadr[0] for n in robot.FINGERS])
+        self._arm_u = np.array([m.actuator(n).id for n in robot.JOINTS])
+        self._finger_u = np.array([m.actuator(n).id for n in robot.FINGERS])
+        self._finger_geoms = {m.geom(n).id: n for n in robot.FINGERS}
+        self._tcp_site = m.site(robot.TCP).id
+        self.objects = {f.id: f for f in self.cell.free}
+        self._body = {oid: m.body(mj_name(oid)).id for oid in self.objects}
+        self._geom = {oid: m.geom(mj_name(oid)).id for oid in self.objects}
+        self._geom_object = {g: oid for oid, g in self._geom.items()}
 
     # -- public ---------------------------------------------------------------------------
 
@@ -380,7 +386,8 @@ class SimCore:
             return
         if held is not None and not self._gripped(held):
             self.holding = None
-            yield self._finish(traj, False, f"{held} slipped out of the gripper during the move")
+            how = self.edited.get(held) or "slipped out of the gripper"
+            yield self._finish(traj, False, f"{held} {how} during the move")
             return
 
         detail = ""
@@ -406,7 +413,7 @@ class SimCore:
             self.holding = None
             if released is not None:
                 yield from self._wait_rest(released)
-                if traj.expect is not None:
+                if traj.expect is not None and released in self._body:
                     pos, _ = self.object_pose(released)
                     off = float(np.linalg.norm(pos - np.array(traj.expect)))
                     if off > self.config.release_tolerance:
@@ -438,20 +445,23 @@ class SimCore:
 
     def _wait_rest(self, oid: str) -> Iterator[list[Output] | None]:
         dt = self.config.timestep
-        b = self._body[oid]
         still = 0
         need = int(round(STILL_FOR_S / dt))
         for _ in range(int(round(self.config.rest_timeout_s / dt))):
             self._step()
             yield self._joints_if_due()
-            speed = np.abs(self.data.cvel[b]).max()
+            if oid not in self._body:  # taken away by a scene edit while it settled
+                return
+            speed = np.abs(self.data.cvel[self._body[oid]]).max()
             still = still + 1 if speed < STILL_SPEED * 5 else 0
             if still >= need:
                 return
 
     def _gripped(self, oid: str) -> bool:
         """Both fingers touch the object."""
-        geom = self._geom[oid]
+        geom = self._geom.get(oid)
+        if geom is None:  # taken away by a scene edit
+            return False
         touching = set()
         c = self.data.contact
         ncon = self.data.ncon

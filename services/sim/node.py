@@ -17,11 +17,14 @@ from shared.messages import (
     JOINTS,
     RENDER,
     SCENE,
+    SCENE_EDIT,
     SCENE_GET,
     TRAJECTORY,
     CameraImage,
     JointTrajectory,
     RenderRequest,
+    SceneEdit,
+    SceneEditResult,
     SceneRequest,
     SceneState,
 )
@@ -74,6 +77,7 @@ class SimNode:
         self._handles.append(self.bus.subscribe(TRAJECTORY, self.on_trajectory))
         self._handles.append(self.bus.serve(RENDER, self.on_render))
         self._handles.append(self.bus.serve(SCENE_GET, self.on_scene_get))
+        self._handles.append(self.bus.serve(SCENE_EDIT, self.on_edit))  # issue 19: live cell
         self._publish(self.core.start_outputs())
         if self._soon is not None:
             self._resender = threading.Thread(target=self._resend_loop, name="sim-resend", daemon=True)
@@ -107,6 +111,17 @@ class SimNode:
 
     def on_scene_get(self, _request: SceneRequest) -> SceneState:
         return self.core.scene_state
+
+    def on_edit(self, edit: SceneEdit) -> SceneEditResult:
+        """A scene edit (services/sim/edits.py), between physics slices: published (scene
+        first, then the result on SCENE_EDITED) and answered."""
+        from services.sim.edits import apply_edit
+
+        result, outputs = apply_edit(self.core, edit)
+        if result.ok and self._renderer is not None:  # drawn from the model an edit replaced
+            self._close_renderer()
+        self._publish(outputs)
+        return result
 
     def on_render(self, request: RenderRequest) -> CameraImage:
         header = self.bus.header(RENDER, self.core.joint_state.header.stamp_ns)

@@ -1,0 +1,270 @@
+"""Scene edits in the running sim (issue 19): a part put down, taken away or moved while the
+stack runs. The sim is the authority on the physical cell: it checks an edit, applies it to
+the running MuJoCo model, or refuses it and changes nothing.
+
+In: SceneEdit. Out: (topic, message) pairs: the new SceneState (and JointState when the edit
+touched the object in the gripper), then the SceneEditResult, which also answers the request.
+
+Rules kept:
+- Only parts (type manufacturing) are added, removed or moved; the fixtures (bench, conveyors,
+  cassette, holes) are the cell's build and stay.
+- A refusal changes nothing and says why: a bad or duplicate id, an unknown id, a fixture, a
+  part not lying on a workbench or conveyor top (its footprint inside, its bottom on the top,
+  within DROP_M above it), or a part overlapping another part or the cassette.
+- Add and remove edit the model through MuJoCo's MjSpec and recompile it (mj_recompile):
+  positions, velocities, actuator state and contacts' warm start of everything else carry
+  over by name, so the arm, the other parts and what the gripper squeezes go on as they were.
+  A move needs no recompile: the part's free joint is set to the new pose at rest.
+- The spec is made from the cell's MJCF at the first edit; until then the model is the one
+  built from the XML, so a cell nobody edits runs exactly as before.
+- Edits come between physics steps (the node runs them on the dispatcher, between slices).
+  An edit to the object in the gripper lets it go (`held` in the result); the running step
+  then fails at its next check (the part is not between the fingers), and motion stops there.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+
+import msgspec
+import mujoco
+import numpy as np
+
+from shared.messages import (
+    JOINTS,
+    SCENE,
+    SCENE_EDIT,
+    SCENE_EDITED,
+    SceneEdit,
+    SceneEditResult,
+    SceneObject,
+)
+from shared.scene import Scene, SceneError, parse_scene
+from services.sim.cell import _free_body, mj_name, rgba
+
+log = logging.getLogger(__name__)
+
+SURFACES = ("workbench", "conveyor")
+OBSTACLES = ("manufacturing", "cassette")
+DROP_M = 0.05
+"""A part's bottom may be up to this far above the surface it lands on (metres)."""
+SINK_M = 1e-3
+"""... and this far below the top (rounding)."""
+TOUCH_M = 1e-4
+"""Parts closer than this count as touching, not overlapping (metres)."""
+
+
+def _corners(o: SceneObject) -> np.ndarray:
+    c, s = math.cos(o.yaw), math.sin(o.yaw)
+    hx, hy = o.size[0] / 2, o.size[1] / 2
+    local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+    return local @ np.array([[c, s], [-s, c]]) + np.array(o.position[:2])
+
+
+def _inside(points: np.ndarray, o: SceneObject, margin: float = 1e-6) -> bool:
+    c, s = math.cos(-o.yaw), math.sin(-o.yaw)
+    local = (points - np.array(o.position[:2])) @ np.array([[c, s], [-s, c]])
+    return bool(np.all(np.abs(local[:, 0]) <= o.size[0] / 2 + margin)
+                and np.all(np.abs(local[:, 1]) <= o.size[1] / 2 + margin))
+
+
+def _overlap_2d(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating-axis test of two convex quadrilaterals; touching is not overlapping."""
+    for poly in (a, b):
+        for i in range(4):
+            edge = poly[(i + 1) % 4] - poly[i]
+            axis = np.array([-edge[1], edge[0]])
+            axis /= np.linalg.norm(axis) or 1.0
+            pa, pb = a @ axis, b @ axis
+            if pa.max() <= pb.min() + TOUCH_M or pb.max() <= pa.min() + TOUCH_M:
+                return False
+    return True
+
+
+def _z(o: SceneObject) -> tuple[float, float]:
+    return o.position[2] - o.size[2] / 2, o.position[2] + o.size[2] / 2
+
+
+def placement_problem(obj: SceneObject, others: list[SceneObject]) -> str | None:
+    """Why `obj` cannot be where it is among `others` (not itself), or None."""
+    corners = _corners(obj)
+    bottom, top = _z(obj)
+    surfaces = [o for o in others if o.type in SURFACES and _inside(corners, o)]
+    landing = [s for s in surfaces if _z(s)[1] - SINK_M <= bottom <= _z(s)[1] + DROP_M]
+    if not landing:
+        where = f"({obj.position[0]:.3f}, {obj.position[1]:.3f}, {obj.position[2]:.3f})"
+        if surfaces:
+            s = surfaces[0]
+            return (f"{obj.id} at {where} is not lying on {s.id}: its bottom is at {bottom:.3f} m "
+                    f"and the top of {s.id} at {_z(s)[1]:.3f} m")
+        return f"{obj.id} at {where} is off the bench: no workbench or conveyor is under all of it"
+    for o in others:
+        if o.type not in OBSTACLES:
+            continue
+        ob, ot = _z(o)
+        if ot <= bottom + TOUCH_M or top <= ob + TOUCH_M:
+            continue
+        if _overlap_2d(corners, _corners(o)):
+            return f"{obj.id} would overlap {o.id}"
+    return None
+
+
+def check_edit(edit: SceneEdit, objects: dict[str, SceneObject]) -> tuple[SceneObject | None, str]:
+    """(the edited object as it will be, '') or (None, the reason it is refused). `objects`:
+    the cell as it is now, by id. Pure."""
+    if edit.action == "add":
+        new = edit.object
+        if new is None:
+            return None, "an add needs the object"
+        if new.type != "manufacturing":
+            return None, (f"only parts (type manufacturing) can be added to a running cell, "
+                          f"not a {new.type}")
+        if new.parent is not None:
+            return None, f"a part has no parent ({new.id} names {new.parent!r})"
+        raw = {"id": new.id, "type": new.type, "position": list(new.position),
+               "size": list(new.size), "yaw": new.yaw, "properties": dict(new.properties)}
+        try:
+            parse_scene({"name": "edit", "objects": [raw]}, "add")
+        except SceneError as exc:
+            return None, "; ".join(f"{p.field}: {p.message}" for p in exc.problems)
+        if new.id in objects:
+            return None, f"there is already an object {new.id} in the cell"
+        others = list(objects.values())
+    else:
+        old = objects.get(edit.id)
+        if old is None:
+            return None, f"there is no object {edit.id!r} in the cell" if edit.id else f"a {edit.action} needs an id"
+        if old.type != "manufacturing":
+            return None, f"{old.id} is a {old.type}, part of the cell's build: only parts can be {edit.action}d"
+        if edit.action == "remove":
+            return old, ""
+        if edit.position is None:
+            return None, "a move needs a position [x, y, z] in metres"
+        numbers = (*edit.position, *(() if edit.yaw is None else (edit.yaw,)))
+        if not all(math.isfinite(v) for v in numbers):
+            return None, "the position and yaw must be finite numbers"
+        new = msgspec.structs.replace(old, position=tuple(float(v) for v in edit.position),
+                                      yaw=old.yaw if edit.yaw is None else float(edit.yaw))
+        others = [o for o in objects.values() if o.id != old.id]
+    why = placement_problem(new, others)
+    return (None, why) if why else (new, "")
+
+
+def _yaw_quat(yaw: float) -> list[float]:
+    return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+
+
+class CellEditor:
+    """Applies checked edits to one SimCore's model (its MjSpec, made at the first edit)."""
+
+    def __init__(self, core) -> None:
+        self.core = core
+        self.spec: mujoco.MjSpec | None = None
+
+    def _ensure_spec(self) -> None:
+        """The spec of the running model: parsed from the same MJCF, compiled, and the
+        running state copied over (the same model, so the same state layout)."""
+        if self.spec is not None:
+            return
+        core = self.core
+        spec = mujoco.MjSpec.from_string(core.cell.xml, core.cell.assets)
+        spec.option.timestep = core.config.timestep
+        model = spec.compile()
+        data = mujoco.MjData(model)
+        full = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(core.model, full))
+        mujoco.mj_getState(core.model, core.data, state, full)
+        mujoco.mj_setState(model, data, state, full)
+        mujoco.mj_forward(model, data)
+        self.spec = spec
+        core.model, core.data = model, data
+
+    def apply(self, edit: SceneEdit, stamp_ns: int) -> tuple[SceneEditResult, list]:
+        core = self.core
+        objects = {o.id: o for o in core._current_objects()}
+        obj, why = check_edit(edit, objects)
+        if obj is None:
+            log.info("edit refused action=%s id=%s reason=%s", edit.action,
+                     edit.id or (edit.object.id if edit.object else ""), why)
+            return self._result(edit, False, edit.id or (edit.object.id if edit.object else ""),
+                                why, None, False), []
+        held = core.holding == obj.id
+        if held:
+            core.holding = None
+        if edit.action == "add":
+            self._add(obj)
+        elif edit.action == "remove":
+            self._remove(obj.id)
+        else:
+            self._move(obj)
+        core.edited[obj.id] = {"remove": "was taken away", "move": "was moved"}.get(edit.action, "")
+        core.scene_state = core._make_scene()
+        out: list = [(SCENE, core.scene_state)]
+        if held:
+            core.joint_state = core._make_joints()
+            out.append((JOINTS, core.joint_state))
+        if edit.action != "remove":
+            obj = next(o for o in core.scene_state.objects if o.id == obj.id)
+        log.info("edit applied action=%s id=%s held=%s bodies=%d", edit.action, obj.id, held,
+                 core.model.nbody)
+        return self._result(edit, True, obj.id, "", obj, held), out
+
+    def _result(self, edit, ok, oid, reason, obj, held) -> SceneEditResult:
+        return SceneEditResult(header=self.core._header(SCENE_EDITED), edit_id=edit.edit_id,
+                               action=edit.action, ok=ok, id=oid, reason=reason, object=obj,
+                               held=held)
+
+    def _recompile(self, scene_objects: tuple[SceneObject, ...], free) -> None:
+        core = self.core
+        core.model, core.data = self.spec.recompile(core.model, core.data)
+        core.model.opt.timestep = core.config.timestep
+        scene = Scene(name=core.cell.scene.name, objects=scene_objects)
+        core.cell = dataclasses.replace(core.cell, scene=scene, free=free)
+        core._index()
+        mujoco.mj_forward(core.model, core.data)
+
+    def _add(self, obj: SceneObject) -> None:
+        self._ensure_spec()
+        core = self.core
+        _, free = _free_body(obj, core.config.density)
+        body = self.spec.worldbody.add_body(name=mj_name(obj.id), pos=list(obj.position),
+                                            quat=_yaw_quat(obj.yaw))
+        body.add_freejoint(name=mj_name(obj.id))
+        kind = {"box": mujoco.mjtGeom.mjGEOM_BOX, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+                "sphere": mujoco.mjtGeom.mjGEOM_SPHERE}[free.shape]
+        size = {"box": list(free.half), "cylinder": [free.half[0], free.half[2], 0.0],
+                "sphere": [free.half[0], 0.0, 0.0]}[free.shape]
+        body.add_geom(name=mj_name(obj.id), type=kind, size=size, rgba=list(rgba(obj)),
+                      density=core.config.density, default=self.spec.find_default("object"))
+        self._recompile((*core.cell.scene.objects, obj), (*core.cell.free, free))
+
+    def _remove(self, oid: str) -> None:
+        self._ensure_spec()
+        core = self.core
+        self.spec.delete(self.spec.body(mj_name(oid)))
+        self._recompile(tuple(o for o in core.cell.scene.objects if o.id != oid),
+                        tuple(f for f in core.cell.free if f.id != oid))
+
+    def _move(self, obj: SceneObject) -> None:
+        core = self.core
+        joint = core.model.joint(mj_name(obj.id))
+        q, v = joint.qposadr[0], joint.dofadr[0]
+        core.data.qpos[q:q + 3] = obj.position
+        core.data.qpos[q + 3:q + 7] = _yaw_quat(obj.yaw)
+        core.data.qvel[v:v + 6] = 0.0
+        mujoco.mj_forward(core.model, core.data)
+
+
+def apply_edit(core, edit: SceneEdit, stamp_ns: int = 0) -> tuple[SceneEditResult, list]:
+    """Check and apply one edit to a SimCore: (the result, outputs to publish, the result
+    last on SCENE_EDITED)."""
+    editor = getattr(core, "_editor", None)
+    if editor is None:
+        editor = core._editor = CellEditor(core)
+    result, out = editor.apply(edit, stamp_ns)
+    return result, [*out, (SCENE_EDITED, result)]
+
+
+__all__ = ["SCENE_EDIT", "apply_edit", "check_edit", "placement_problem"]
