@@ -36,7 +36,8 @@ def reply_json(r: m.Reply) -> dict:
 
 
 class Conversation:
-    """Send utterances, get the reply to each (matched by turn)."""
+    """Send utterances, get the reply to each (matched by turn); send scene edits, get the
+    sim's answer and the dialogue's reply (matched by the edit's id)."""
 
     def __init__(self, bus, live: bool, timeout: float = 300.0):
         self.bus = bus
@@ -45,6 +46,8 @@ class Conversation:
         self.replies: queue.Queue = queue.Queue()
         self.handle = bus.subscribe(m.REPLY, self.replies.put)
         self.turn = 0
+        self.edits = 0
+        self._edit_replies: dict[str, m.Reply] = {}
 
     def send(self, text: str) -> tuple[int, int]:
         """Say a line without waiting for its reply: (its turn, its stamp)."""
@@ -65,8 +68,38 @@ class Conversation:
                 reply = self.replies.get(timeout=max(deadline - time.monotonic(), 0.0))
             except queue.Empty:
                 raise TimeoutError(f"no reply to turn {turn}") from None
+            if reply.kind == "scene":  # an edit's reply (utterance: the edit's id)
+                self._edit_replies[reply.utterance] = reply
+                continue
             if reply.turn == turn:
                 return reply
+
+    def edit(self, line: str) -> tuple[m.SceneEditResult, m.Reply | None]:
+        """Send a chat edit line (/add, /remove, /move) to the sim: its answer, and the
+        dialogue's reply when the edit was applied. Raises EditSyntaxError for a bad line,
+        TimeoutError when the sim or the reasoner does not answer."""
+        from shared.bus import BusError, BusTimeout, wall_ns
+        from shared.scene_edits import parse_edit_line
+
+        self.edits += 1
+        edit_id = f"{self.bus.source}.e{self.edits}"
+        stamp = wall_ns() if self.live else self.turn * TURN_NS
+        edit = parse_edit_line(line, self.bus.header(m.SCENE_EDIT, stamp), edit_id)
+        try:
+            result = self.bus.request(m.SCENE_EDIT, edit, 10.0)
+        except (BusError, BusTimeout) as exc:
+            raise TimeoutError(f"no sim answers scene edits ({exc})") from None
+        if not result.ok:
+            return result, None
+        deadline = time.monotonic() + (self.timeout if self.live else 0.0)
+        while edit_id not in self._edit_replies:
+            try:
+                reply = self.replies.get(timeout=max(deadline - time.monotonic(), 0.0))
+            except queue.Empty:
+                raise TimeoutError(f"no reply to the edit {line.strip()!r}") from None
+            if reply.kind == "scene":
+                self._edit_replies[reply.utterance] = reply
+        return result, self._edit_replies.pop(edit_id)
 
     def say(self, text: str) -> m.Reply:
         turn, _ = self.send(text)
@@ -74,6 +107,42 @@ class Conversation:
             return self.reply_to(turn)
         except TimeoutError:
             raise TimeoutError(f"no reply to {text!r}") from None
+
+
+def edit_json(line: str, result: m.SceneEditResult | None, reply: m.Reply | None,
+              reason: str = "") -> dict:
+    out = {"edit": line, "action": result.action if result else "", "id": result.id if result else "",
+           "ok": bool(result and result.ok), "reason": result.reason if result else reason}
+    if reply is not None:
+        out.update({"reply": reply.text, "candidates": sorted(reply.candidates),
+                    "selected": sorted(reply.selected), "queue": [command_json(c) for c in reply.queue]})
+    return out
+
+
+def _edit_line(conv: Conversation, text: str, as_json: bool) -> int:
+    """One chat edit line: printed as one JSON object, or as text. 1 when nothing answers."""
+    from shared.scene_edits import EditSyntaxError
+
+    try:
+        result, reply = conv.edit(text)
+        reason = ""
+    except EditSyntaxError as exc:
+        result, reply, reason = None, None, str(exc)
+    except TimeoutError as exc:
+        print(f"benchtalk chat: {exc}", file=sys.stderr)
+        return 1
+    if as_json:
+        print(json.dumps(edit_json(text, result, reply, reason)), flush=True)
+        return 0
+    print(f"you:   {text}")
+    if result is None or not result.ok:
+        print(f"cell:  refused: {result.reason if result else reason}")
+    else:
+        print(f"cell:  {result.action} {result.id}: done")
+    if reply is not None:
+        print(f"robot: {reply.text}")
+    sys.stdout.flush()
+    return 0
 
 
 def _chat(args) -> int:
@@ -99,6 +168,12 @@ def _chat(args) -> int:
     try:
         for line in sys.stdin:
             text = line.rstrip("\r\n")
+            from shared.scene_edits import is_edit_line
+
+            if is_edit_line(text):
+                if _edit_line(conv, text, args.json):
+                    return 1
+                continue
             try:
                 reply = conv.say(text)
             except TimeoutError as exc:

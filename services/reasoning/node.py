@@ -18,6 +18,7 @@ import logging
 import msgspec
 
 from services.reasoning.core import Dialogue, DialogueMemory, Say
+from services.reasoning.edits import EditFollower
 from services.reasoning.kb import KnowledgeBase
 from shared import messages as m
 from shared.bus import Bus, BusError, BusTimeout
@@ -113,6 +114,7 @@ class ReasoningNode:
         self._vocab_version = 0
         self._vocabulary: m.Vocabulary | None = None
         self._state = StateFile(state_dir, "reasoning", ReasoningMemory)
+        self.edits = EditFollower(self.dialogue)  # issue 19: the live cell's edits
         self._restore()
 
     # -- what survives a restart ----------------------------------------------------------------
@@ -169,6 +171,7 @@ class ReasoningNode:
             self.bus.subscribe(m.COMMAND, self.on_command),
             self.bus.subscribe(m.MOTION_EVENT, self.on_motion_event),
             self.bus.serve(m.FACTS, self.on_facts),
+            self.bus.subscribe(m.SCENE_EDITED, self.on_edit),
         ]
         try:
             scene = self.bus.request(m.SCENE_GET, m.SceneRequest(header=self.bus.header(m.SCENE_GET, 0)), 2.0)
@@ -189,6 +192,21 @@ class ReasoningNode:
     def on_scene(self, scene: m.SceneState) -> None:
         if self.dialogue.on_scene(scene.objects):
             self._publish_vocabulary(scene.header.stamp_ns)
+
+    def on_edit(self, result: m.SceneEditResult) -> None:
+        """A scene edit the sim applied: the dialogue follows (services/reasoning/edits.py)
+        and says what it did; a refused edit changed nothing."""
+        if not result.ok:
+            return
+        self.stamp.ns = result.header.stamp_ns
+        try:
+            text, words = self.edits.on_edit(result)
+        except (BusTimeout, BusError) as exc:
+            log.warning("edit not followed through edit=%s reason=%s", result.edit_id, exc)
+            text, words = f"{result.id} changed, but a part of the system does not answer.", False
+        if words:
+            self._publish_vocabulary(result.header.stamp_ns)
+        self._reply(result.edit_id, self.dialogue.state.last_turn, text, "scene", ())
 
     def _publish_vocabulary(self, stamp_ns: int) -> None:
         self._vocab_version += 1
@@ -245,6 +263,7 @@ class ReasoningNode:
         say = self.dialogue.on_execution(ev, done)
         pc, self._pending = self._pending, None
         if say is not None:
+            say.text = self.edits.explain(say.text, say.kind)
             self._say(pc.utterance, pc.turn, say)
         else:
             self._save()
