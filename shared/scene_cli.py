@@ -1,4 +1,5 @@
-"""`benchtalk scene check FILE...`, `benchtalk scene random N` and `benchtalk scene tray`."""
+"""`benchtalk scene check FILE...`, `benchtalk scene random N`, `benchtalk scene tray`, and the
+live cell's edits against the running stack: `benchtalk scene add|remove|move ... --connect`."""
 
 from __future__ import annotations
 
@@ -45,6 +46,49 @@ def _tray(args) -> int:
     return 0
 
 
+def _edit(args) -> int:
+    """One scene edit sent to the running stack's sim: its answer printed (JSON with --json);
+    exit 0 when applied, 1 when refused, 2 for a bad edit or no sim answering."""
+    import json
+    import time
+
+    from shared import messages as m
+    from shared.bus import BusError, BusTimeout, wall_ns
+    from shared.scene_edits import EditSyntaxError, make_edit, object_from_yaml
+    from shared.service import open_bus
+
+    try:
+        fields = {}
+        if args.scene_command == "add":
+            fields["object"] = object_from_yaml(args.object)
+        else:
+            fields["id"] = args.id
+        if args.scene_command == "move":
+            fields.update(position=(args.x, args.y, args.z), yaw=args.yaw)
+    except EditSyntaxError as exc:
+        print(f"benchtalk scene {args.scene_command}: {exc}", file=sys.stderr)
+        return 2
+    bus = open_bus("scene", args.connect, retry_s=args.timeout)
+    try:
+        edit_id = f"scene.{time.time_ns()}"
+        edit = make_edit(args.scene_command, bus.header(m.SCENE_EDIT, wall_ns()), edit_id, **fields)
+        try:
+            result = bus.request(m.SCENE_EDIT, edit, args.timeout)
+        except (BusTimeout, BusError) as exc:
+            print(f"benchtalk scene {args.scene_command}: no sim answers scene edits ({exc})", file=sys.stderr)
+            return 2
+    finally:
+        bus.close()
+    if args.json:
+        print(json.dumps({"edit": args.scene_command, "id": result.id, "ok": result.ok,
+                          "reason": result.reason}))
+    elif result.ok:
+        print(f"{result.action} {result.id}: done")
+    else:
+        print(f"{result.action} {result.id}: refused: {result.reason}")
+    return 0 if result.ok else 1
+
+
 def register(sub) -> None:
     p = sub.add_parser("scene", help="validate scene files, make random ones")
     s = p.add_subparsers(dest="scene_command", metavar="ACTION", required=True)
@@ -70,3 +114,26 @@ def register(sub) -> None:
     t.add_argument("--turn", type=float, default=0.0, help="largest turn of a cube, radians")
     t.add_argument("--no-cassette", action="store_true", help="leave the cassette out")
     t.set_defaults(func=_tray)
+    from shared.bus import endpoint
+
+    def live(parser) -> None:
+        parser.add_argument("--connect", nargs="?", const=endpoint(), default=endpoint(),
+                            help="the running stack's router endpoint (default: $BENCHTALK_ZENOH)")
+        parser.add_argument("--json", action="store_true", help="print the answer as one JSON object")
+        parser.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the sim")
+        parser.set_defaults(func=_edit)
+
+    a = s.add_parser("add", help="put a part on the bench of the running cell")
+    a.add_argument("object", help="the object in the scene file's YAML flow style: "
+                   "'{id: O1, type: manufacturing, position: [0.45, -0.2, 0.02], size: [0.04, 0.04, 0.04], "
+                   "properties: {color: orange, shape: cubic}}'")
+    live(a)
+    rm = s.add_parser("remove", help="take a part away from the running cell")
+    rm.add_argument("id")
+    live(rm)
+    mv = s.add_parser("move", help="move a part of the running cell (metres; yaw in radians)")
+    mv.add_argument("id")
+    for axis in ("x", "y", "z"):
+        mv.add_argument(axis, type=float)
+    mv.add_argument("--yaw", type=float, default=None)
+    live(mv)

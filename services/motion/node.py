@@ -29,7 +29,7 @@ from services.motion.kinematics import Arm
 from services.motion.planner import Planner
 from shared.bus import Bus, BusError, BusTimeout
 from shared.messages import (
-    MOTION_REQUEST, QUEUE, RAPID, RAPID_GET, SCENE, SCENE_GET, SIM_EVENT, ExecutionEvent, Header,
+    MOTION_REQUEST, QUEUE, RAPID, RAPID_GET, SCENE, SCENE_EDITED, SCENE_GET, SIM_EVENT, SceneEditResult, ExecutionEvent, Header,
     MotionRequest, MotionResult, RapidModule, RapidRequest, SceneRequest, SceneState,
 )
 from shared.scene import load_scene
@@ -82,6 +82,7 @@ class MotionNode:
             b.serve(MOTION_REQUEST, self.on_request),
             b.serve(RAPID_GET, self.on_rapid_request),
             b.watch_alive(self.on_alive),
+            b.subscribe(SCENE_EDITED, self.on_edit),
         ]
         if not self.cfg.no_sim:
             self._fetch_scene()
@@ -101,6 +102,15 @@ class MotionNode:
     # -- handlers ------------------------------------------------------------------------------
     def on_scene(self, msg: SceneState) -> None:
         self._emit(self.core.on_scene(msg))
+
+    def on_edit(self, result: SceneEditResult) -> None:
+        """A scene edit the sim applied: no stale plan stays queued (services/motion/edits.py)."""
+        from services.motion.edits import on_edit
+
+        outs = on_edit(self.core, result)
+        if outs:
+            self._save()
+        self._emit(outs)
 
     def on_request(self, req: MotionRequest) -> MotionResult:
         try:

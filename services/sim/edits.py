@@ -48,7 +48,7 @@ log = logging.getLogger(__name__)
 
 SURFACES = ("workbench", "conveyor")
 OBSTACLES = ("manufacturing", "cassette")
-DROP_M = 0.05
+DROP_M = 0.01
 """A part's bottom may be up to this far above the surface it lands on (metres)."""
 SINK_M = 1e-3
 """... and this far below the top (rounding)."""

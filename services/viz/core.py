@@ -165,6 +165,7 @@ class VizCore:
             m.SIM_EVENT: self.on_sim_event,
             m.RAPID: self.on_rapid,
             m.CAMERA: self.on_camera,
+            m.SCENE_EDITED: self.on_scene_edit,
         }
 
     def start(self) -> None:
@@ -510,6 +511,15 @@ class VizCore:
                        level="WARN")
 
     # -- camera -----------------------------------------------------------------------------
+
+    def on_scene_edit(self, msg: m.SceneEditResult) -> None:
+        """A scene edit of the live cell (issue 19), in the sim's log; the cell itself is
+        drawn again from the SceneState that carries it."""
+        self._at(msg)
+        if msg.ok:
+            self._text("log/sim", f"scene edit: {msg.action} {msg.id}: applied", level="INFO")
+        else:
+            self._text("log/sim", f"scene edit: {msg.action} {msg.id}: refused: {msg.reason}", level="WARN")
 
     def on_camera(self, msg: m.CameraImage) -> None:
         if not msg.png.startswith(b"\x89PNG\r\n\x1a\n"):
