@@ -8,6 +8,7 @@ the sim's scene. The same through real processes is in test_live_cell_integratio
 from __future__ import annotations
 
 import json
+import random
 import subprocess
 import sys
 
@@ -266,7 +267,7 @@ def run_fuzz(conv: Conversation, n: int, seed: int, request_facts, scene_now, sa
     """n random edits (valid and not), a dialogue line now and then; after every edit that
     was applied the facts must equal the sim's scene. Returns (applied, refused)."""
     rng = np.random.default_rng(seed)
-    rng_py = __import__("random").Random(seed)
+    rng_py = random.Random(seed)
     applied = refused = 0
     lines = ["pick up a green object", "pick up an orange object", "it is cubic", "cancel",
              "pick up the leftmost red object", "select all violet objects"]
@@ -286,7 +287,7 @@ def run_fuzz(conv: Conversation, n: int, seed: int, request_facts, scene_now, sa
             assert result.reason
         if i % say_every == 0:
             conv.say(lines[int(rng.integers(len(lines)))])
-        if result.ok and i % 10 == 0:
+        if result.ok:
             assert set(request_facts()) == _expected_facts(scene_now()), line
     assert set(request_facts()) == _expected_facts(scene_now())
     return applied, refused
@@ -302,8 +303,9 @@ def test_a_fuzz_of_a_thousand_edits_keeps_the_facts_equal_to_the_sims_scene(stac
 
     applied, refused = run_fuzz(conv, 1000, 7, facts, lambda: sim.scene_state.objects)
     assert applied > 200 and refused > 200, (applied, refused)
-    # every service still answers
-    assert conv.say("pick up a green object").kind in ("which", "queued", "no_match", "refused")
+    # every service still answers (a colour may be gone from the cell, and its word with it)
+    assert conv.say("pick up a green object").kind in ("which", "queued", "no_match", "refused",
+                                                       "not_understood")
     motion = stack.nodes["motion"].core
     assert {o.id for o in motion.objects.values()} == {o.id for o in sim.scene_state.objects}
 
