@@ -5,6 +5,8 @@ Rules:
 - Only the motion service commands the sim (put on TRAJECTORY) and serves motion requests
   (MOTION_REQUEST: declare the queryable, reply); only the reasoning service and motion itself
   send them (query).
+- Only the sim announces scene edits (put on SCENE_EDITED) and serves them (SCENE_EDIT:
+  declare the queryable, reply); any session may ask for one (a person at the bench).
 - Every session may subscribe to anything and hold liveliness tokens (the recorder still gets
   every frame), and may put on every other Topic and query or serve every other Service of
   shared/messages.py. A key that is not declared there is refused.
@@ -38,7 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from shared.bus import CLIENT_USER
-from shared.messages import MOTION_REQUEST, SERVICES, TOPICS, TRAJECTORY, Service, Topic
+from shared.messages import MOTION_REQUEST, SCENE_EDIT, SCENE_EDITED, SERVICES, TOPICS, TRAJECTORY, Service, Topic
 
 ACCESS_FILE = Path(__file__).with_name("access.json5")
 
@@ -64,6 +66,9 @@ PROTECTED: tuple[Grant, ...] = (
     Grant("command-the-sim", TRAJECTORY.key, PUBLISH, ("motion",)),
     Grant("send-motion-requests", MOTION_REQUEST.key, ("query",), ("reasoning", "motion")),
     Grant("serve-motion-requests", MOTION_REQUEST.key, ("declare_queryable", "reply"), ("motion",)),
+    # the live cell (issue 19): anyone may ask for an edit; only the sim says what the cell is
+    Grant("announce-scene-edits", SCENE_EDITED.key, PUBLISH, ("sim",)),
+    Grant("serve-scene-edits", SCENE_EDIT.key, ("declare_queryable", "reply"), ("sim",)),
 )
 
 
