@@ -21,6 +21,7 @@ import tempfile
 from pathlib import Path
 
 from deploy.chat import Conversation
+from services.reasoning.terms import Term, render
 from shared import messages as m
 from shared.bus import ZenohBus, zenoh_config
 from shared.scene import PAPER_SCENE, dump_scene, load_scene, random_scene
@@ -49,10 +50,11 @@ def edits(scene_path: Path, part: m.SceneObject, rounds: int, per_round: int) ->
         wait_alive(bus, {*SERVICES, "peer"}, timeout=120)
         conv = Conversation(bus, live=True, timeout=60)
         lines = [f"/remove {part.id}", "/add " + _flow(part)]
-        count = iter(range(10**9))
+        done = [0]
 
         def edit() -> None:
-            result, reply = conv.edit(lines[next(count) % 2])
+            result, reply = conv.edit(lines[done[0] % 2])
+            done[0] += 1
             if not result.ok or reply is None:
                 raise AssertionError(f"an edit of the benchmark was refused: {result.reason}")
 
@@ -63,10 +65,10 @@ def edits(scene_path: Path, part: m.SceneObject, rounds: int, per_round: int) ->
             assert replies and replies[0].ok is not None
 
         t = interleave({"edit": edit, "get": raw_get}, rounds=rounds, per_round=per_round, warmup=4)
-        if next(count) % 2:  # the part is away: put it back, so the facts hold the whole scene
+        if done[0] % 2:  # the part is away: put it back, so the facts hold the whole scene
             edit()
         facts = bus.request(m.FACTS, m.FactsRequest(header=bus.header(m.FACTS, 0))).facts
-        if f"object({part.id})" not in facts:
+        if render(Term("object", (part.id,))) not in facts:
             raise AssertionError(f"the reasoner's facts lack {part.id} after the edits")
         return t, sum(1 for f in facts if f.startswith("object("))
     finally:
