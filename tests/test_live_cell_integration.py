@@ -100,3 +100,29 @@ def test_edits_through_the_running_stack(procs, bus, router, tmp_path):
     assert any("O1" in ls for ls in labels) and any("O1" not in ls for ls in labels)
     for p in procs.procs:
         assert "Traceback" not in open(p.log_path).read(), p.log_path
+
+
+@pytest.mark.integration
+def test_an_edit_to_the_part_being_picked_stops_the_execution_and_says_why(procs, bus):
+    from tests.conftest import Tap
+
+    procs.service("sim", "--scene", SCENE, "--realtime")  # wall-clock paced: the edit lands mid-way
+    for name in SERVICES[1:]:
+        procs.service(name, "--scene", SCENE)
+    wait_alive(bus, set(SERVICES))
+    tap = Tap(bus, m.SIM_EVENT.key)
+    conv = Conversation(bus, live=True, timeout=120)
+    result, reply = conv.edit("/add " + ORANGE)
+    assert result.ok
+    r = conv.say("pick up an orange object")
+    assert r.kind == "queued", r.text
+    turn, _ = conv.send("execute")
+    tap.wait(lambda k, e: e.status == "step_done" and e.step == 0, timeout=60)
+    result, reply = conv.edit("/move O1 0.40 -0.30 0.02")
+    assert result.ok, result.reason
+    assert reply.text == "O1 was moved; I stop at the next safe point.", reply.text
+    end = conv.reply_to(turn)
+    assert end.kind in ("cancelled", "failed") and end.text == "I stopped: O1 was moved.", end.text
+    assert end.queue == ()
+    for p in procs.procs:
+        assert p.poll() is None and "Traceback" not in open(p.log_path).read(), p.log_path
