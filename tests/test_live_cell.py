@@ -63,12 +63,14 @@ def test_edits_keep_the_state_of_everything_else_and_what_the_gripper_holds():
     core.run_until_idle()
     assert core.holding == "G22" and core.joint_state.holding == "G22"
     before = state_by_name(core)
+    ctrl = core.data.ctrl.copy()
     for e in (edit(action="add", object=O1), edit(action="remove", id="B15"),
               edit(action="move", id="Y16", position=(0.62, 0.33, 0.02))):
         result, out = apply_edit(core, e)
         assert result.ok, result.reason
         assert [t.key for t, _ in out] == [m.SCENE.key, m.SCENE_EDITED.key]
     after = state_by_name(core)
+    np.testing.assert_array_equal(core.data.ctrl, ctrl)  # the actuators' commands, the fingers' squeeze
     assert set(after) == (set(before) - {mj_name("B15")}) | {mj_name("O1")}
     for name, (q, v) in before.items():
         if name in (mj_name("B15"), mj_name("Y16")):
@@ -322,3 +324,46 @@ def test_chat_json_prints_one_object_per_edit_line():
     assert rows[1]["queue"] == [{"action": "pick", "object": "O1", "target": None}]
     assert rows[3]["reason"] == "there is no object 'G11' in the cell"
     assert "Usage" in rows[4]["reason"]
+
+
+def test_a_restarted_sim_takes_back_the_cell_as_edits_left_it():
+    import mujoco
+
+    from services.sim.core import STATE_SPEC
+
+    core = SimCore(CELL, SimConfig(), Stamper("sim"))
+    for e in (edit(action="add", object=O1), edit(action="remove", id="B15"),
+              edit(action="move", id="Y16", position=(0.62, 0.33, 0.02))):
+        assert apply_edit(core, e)[0].ok
+    core.advance(0.2)
+    mem = core.memory()
+    again = SimCore(CELL, SimConfig(), Stamper("sim"))  # built from the scene file, as at a restart
+    again.restore(mem)
+    assert again.cell.scene.objects == core.cell.scene.objects
+    assert again.scene_state == core.scene_state
+    a, b = (np.empty(mujoco.mj_stateSize(c.model, STATE_SPEC)) for c in (core, again))
+    mujoco.mj_getState(core.model, core.data, a, STATE_SPEC)
+    mujoco.mj_getState(again.model, again.data, b, STATE_SPEC)
+    np.testing.assert_array_equal(a, b)
+    # and it goes on as the edited sim does, step for step
+    core.advance(0.5)
+    again.advance(0.5)
+    np.testing.assert_array_equal(core.data.qpos, again.data.qpos)
+    assert apply_edit(again, edit(action="remove", id="O1"))[0].ok
+
+
+def test_the_stack_restarted_from_its_state_folder_keeps_the_edits(tmp_path):
+    first = build(PAPER_SCENE, state=tmp_path)
+    try:
+        conv = Conversation(first.client, live=False)
+        assert conv.edit("/add " + ORANGE)[0].ok and conv.edit("/remove G11")[0].ok
+    finally:
+        first.close()
+    second = build(PAPER_SCENE, state=tmp_path)
+    try:
+        ids = {o.id for o in second.nodes["sim"].core.scene_state.objects}
+        assert "O1" in ids and "G11" not in ids
+        r = Conversation(second.client, live=False).say("pick up an orange object")
+        assert r.kind == "queued" and r.queue[0].object == "O1", r.text
+    finally:
+        second.close()

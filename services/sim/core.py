@@ -111,6 +111,9 @@ class SimMemory(msgspec.Struct, kw_only=True):
     scene_state: SceneState
     joint_state: JointState
     seqs: dict[str, int] = {}
+    objects: tuple[SceneObject, ...] = ()
+    """The cell's objects when scene edits changed them (services/sim/edits.py), in the
+    model's order; empty: the cell is the scene file's."""
 
 
 @dataclass(frozen=True)
@@ -512,10 +515,15 @@ class SimCore:
             base_ns=self._base_ns, base_steps=self._base_steps, last_ns=self._last_ns,
             events=tuple(self._events.values())[-KEEP_EVENTS:], failed=tuple(sorted(self._failed)),
             scene_state=self.scene_state, joint_state=self.joint_state,
-            seqs=self.stamper.state())
+            seqs=self.stamper.state(),
+            objects=self.cell.scene.objects if getattr(self, "_editor", None) is not None else ())
 
     def restore(self, mem: SimMemory) -> None:
         """Take back a memory of this same cell. Raises ValueError for another cell's."""
+        if mem.objects and mem.scene == self.cell.scene.name and tuple(mem.objects) != self.cell.scene.objects:
+            from services.sim.edits import rebuild
+
+            rebuild(self, mem.objects)  # the cell as scene edits left it
         size = mujoco.mj_stateSize(self.model, STATE_SPEC)
         if (mem.scene != self.cell.scene.name or len(mem.physics) != size
                 or len(mem.target) != len(self.target)):

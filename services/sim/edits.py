@@ -17,6 +17,9 @@ Rules kept:
   A move needs no recompile: the part's free joint is set to the new pose at rest.
 - The spec is made from the cell's MJCF at the first edit; until then the model is the one
   built from the XML, so a cell nobody edits runs exactly as before.
+- With checkpointing, an edit between steps is a checkpoint; a restarted sim takes the
+  edited cell back (`rebuild`: the model built from the saved objects, in the order edits
+  leave them, so the saved state fits it).
 - Edits come between physics steps (the node runs them on the dispatcher, between slices).
   An edit to the object in the gripper lets it go (`held` in the result); the running step
   then fails at its next check (the part is not between the fingers), and motion stops there.
@@ -255,6 +258,24 @@ class CellEditor:
         core.data.qpos[q + 3:q + 7] = _yaw_quat(obj.yaw)
         core.data.qvel[v:v + 6] = 0.0
         mujoco.mj_forward(core.model, core.data)
+
+
+def rebuild(core, objects: tuple[SceneObject, ...]) -> None:
+    """Make `core`'s cell the one scene edits left (a restarted sim taking back its memory):
+    built from `objects` in the same order as edits leave the model (added parts last), so
+    the saved state fits it. The state itself is the caller's to set."""
+    from services.sim.cell import build_cell
+
+    scene = Scene(name=core.cell.scene.name, objects=tuple(objects))
+    cell = build_cell(scene, density=core.config.density, timestep=core.config.timestep)
+    editor = CellEditor(core)
+    core._editor = editor
+    core.cell = cell
+    core.model = cell.model()
+    core.model.opt.timestep = core.config.timestep
+    core.data = mujoco.MjData(core.model)
+    core._index()
+    editor._ensure_spec()
 
 
 def apply_edit(core, edit: SceneEdit, stamp_ns: int = 0) -> tuple[SceneEditResult, list]:

@@ -120,7 +120,9 @@ class SimNode:
         result, outputs = apply_edit(self.core, edit)
         if result.ok and self._renderer is not None:  # drawn from the model an edit replaced
             self._close_renderer()
-        self._publish(outputs)
+        if result.ok and self.core.checkpointing and not self.core.busy:
+            self.core.checkpoint = self.core.memory()  # between steps: a restart keeps the edit
+        self._emit(outputs)
         return result
 
     def on_render(self, request: RenderRequest) -> CameraImage:
