@@ -1,7 +1,8 @@
 """`benchtalk replay FILE --check`: the copper-rs rule for recordings, on any CPU.
 
-Feed only a recording's inputs (what the user said: TEXT_IN utterances or AUDIO_IN audio, and
-the scene kept in its metadata) through fresh service nodes, and compare every output message
+Feed only a recording's inputs (what the user said: TEXT_IN utterances or AUDIO_IN audio, the
+scene edits people made, each asked again from the request its recorded SceneEditResult holds,
+and the scene kept in its metadata) through fresh service nodes, and compare every output message
 with the recording, topic by topic, field by field. A mismatch names the topic, the message
 index and the field, and says by how much.
 
@@ -289,6 +290,8 @@ def feed(records, scene_yaml: str, hub: MemoryHub, built=lambda: None) -> None:
             for r in records:
                 if r.key in INPUTS:
                     stack.client.publish_raw(r.key, r.payload, m.schema_name(type(r.msg)))
+                elif r.key == m.SCENE_EDITED.key and r.msg.request is not None and "sim" in services:
+                    stack.client.request(m.SCENE_EDIT, r.msg.request)  # a live cell's edit, asked again
         finally:
             stack.close()
 

@@ -763,6 +763,7 @@ class SceneEditResult(Message, frozen=True, kw_only=True):
     id: the object edited. object: for add and move, the object as it is now; for remove, as
       it was when removed; None when refused.
     held: the edit touched the object in the gripper (it is no longer held).
+    request: the edit as it was asked: a recording holds it, and a replay asks it again.
     """
 
     edit_id: str
@@ -772,6 +773,7 @@ class SceneEditResult(Message, frozen=True, kw_only=True):
     reason: str = ""
     object: SceneObject | None = None
     held: bool = False
+    request: SceneEdit | None = None
 
 
 SCENE_EDITED = Topic(_k("sim", "edited"), SceneEditResult)

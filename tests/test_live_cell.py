@@ -367,3 +367,31 @@ def test_the_stack_restarted_from_its_state_folder_keeps_the_edits(tmp_path):
         assert r.kind == "queued" and r.queue[0].object == "O1", r.text
     finally:
         second.close()
+
+
+def test_a_session_with_edits_is_recorded_and_replays(tmp_path):
+    from deploy.replay_check import check_recording
+    from services.recorder.node import RecorderNode, scene_metadata
+    from shared.bus import MemoryBus, MemoryHub
+    from shared.recording import read_recording
+
+    hub = MemoryHub()
+    recorder = RecorderNode(MemoryBus("recorder", hub), tmp_path / "live.mcap", scene_metadata(PAPER_SCENE))
+    recorder.activate()
+    s = build(PAPER_SCENE, hub=hub, rapid_out=tmp_path / "rapid")  # as the demo records
+    try:
+        conv = Conversation(s.client, live=False)
+        assert conv.edit("/add " + ORANGE)[0].ok
+        assert conv.say("pick up an orange object").kind == "queued"
+        assert conv.say("pick up a green object").kind == "which"
+        assert conv.edit("/remove G11")[0].ok
+        assert not conv.edit("/remove G11")[0].ok
+        assert conv.edit("/move O1 0.40 -0.30 0.02")[0].ok
+        assert conv.say("execute").kind == "done"
+    finally:
+        s.close()
+        recorder.close()
+    edits = [r.msg for r in read_recording(recorder.out) if r.key == m.SCENE_EDITED.key]
+    assert [(e.action, e.id, e.ok) for e in edits] == [("add", "O1", True), ("remove", "G11", True),
+                                                       ("remove", "G11", False), ("move", "O1", True)]
+    assert check_recording(recorder.out, verbose=False) == 0

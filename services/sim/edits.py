@@ -217,7 +217,7 @@ class CellEditor:
     def _result(self, edit, ok, oid, reason, obj, held) -> SceneEditResult:
         return SceneEditResult(header=self.core._header(SCENE_EDITED), edit_id=edit.edit_id,
                                action=edit.action, ok=ok, id=oid, reason=reason, object=obj,
-                               held=held)
+                               held=held, request=edit)
 
     def _recompile(self, scene_objects: tuple[SceneObject, ...], free) -> None:
         core = self.core
