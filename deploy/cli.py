@@ -23,6 +23,7 @@ SUBCOMMANDS = (
     "services.language.cli",
     "services.sim.cli",
     "services.motion.cli",
+    "services.feeder.cli",
     "deploy.chat",
     "deploy.asr_cli",
     "services.tts.cli",

@@ -184,6 +184,15 @@ def fresh_state(folder: Path) -> list[Path]:
 def _up(args) -> int:
     values = _values(args)
     specs = load_stack()
+    if args.feed:  # a conveyor that delivers (services/feeder): checked before anything starts
+        from services.feeder.config import FeedError, load_feed
+
+        try:
+            load_feed(args.feed)
+        except FeedError as exc:
+            print(f"benchtalk stack up: {exc}", file=sys.stderr)
+            return 2
+        specs.append(ServiceSpec("feeder", ("--feed", str(Path(args.feed).resolve()))))
     if args.only:
         wanted = {ROUTER, *args.only.split(",")}
         unknown = wanted - {s.name for s in specs}
@@ -318,6 +327,9 @@ def register(sub) -> None:
     up.add_argument("--out", default="benchtalk-out", help="folder for the recording and logs")
     up.add_argument("--endpoint", default=None, help=f"router endpoint (default {default_endpoint()})")
     up.add_argument("--only", default=None, help="comma-separated subset of services")
+    up.add_argument("--feed", default=None, metavar="FILE",
+                    help="run the feeder too: parts put on a conveyor at a set rate (a feed file, "
+                         "e.g. deploy/feeds/palletising.yaml)")
     up.add_argument("--log-level", default="INFO")
     up.add_argument("--access", action="store_true",
                     help="access control (deploy/access.py) with fresh passwords in OUT/access")
