@@ -395,3 +395,18 @@ def test_a_session_with_edits_is_recorded_and_replays(tmp_path):
     assert [(e.action, e.id, e.ok) for e in edits] == [("add", "O1", True), ("remove", "G11", True),
                                                        ("remove", "G11", False), ("move", "O1", True)]
     assert check_recording(recorder.out, verbose=False) == 0
+
+
+def test_a_new_colour_and_shape_word_is_understood_at_once_and_forgotten_with_its_part(stack):
+    conv = Conversation(stack.client, live=False)
+    assert conv.say("pick up a teal object").text == "I don't know the word 'teal'."
+    result, _ = conv.edit("/add {id: T1, type: manufacturing, position: [0.45, -0.20, 0.02], "
+                          "size: [0.04, 0.04, 0.04], properties: {color: teal, shape: spherical}}")
+    assert result.ok
+    r = conv.say("pick up a teal object")
+    assert r.kind == "queued" and r.queue[0].object == "T1", r.text
+    assert conv.say("cancel").kind == "cancelled"
+    assert conv.say("pick up a spherical object").queue[0].object == "T1"
+    result, reply = conv.edit("/remove T1")
+    assert "I dropped the pick of T1 from the queue." in reply.text and reply.queue == ()
+    assert conv.say("pick up a teal object").text == "I don't know the word 'teal'."
