@@ -410,3 +410,30 @@ def test_a_new_colour_and_shape_word_is_understood_at_once_and_forgotten_with_it
     result, reply = conv.edit("/remove T1")
     assert "I dropped the pick of T1 from the queue." in reply.text and reply.queue == ()
     assert conv.say("pick up a teal object").text == "I don't know the word 'teal'."
+
+
+def test_a_part_put_into_the_gripper_fingers_is_refused_and_undone():
+    core = SimCore(CELL, SimConfig(), Stamper("sim"))
+    trajs = pick_and_place(core, SCENE, "G22", "conveyor_right")
+    for t in trajs[:2]:  # down, close on G22: the fingers stand on the bench beside it
+        core.submit(t)
+    core.run_until_idle()
+    finger = core.data.geom_xpos[next(iter(core._finger_geoms))].copy()
+    g22 = np.array(core.object_pose("G22")[0])
+    out = g22[:2] + (finger[:2] - g22[:2]) * 1.25  # past the finger, off G22
+    column = m.SceneObject(id="C1", type="manufacturing", position=(float(out[0]), float(out[1]), 0.04),
+                           size=(0.012, 0.012, 0.08), properties={"color": "red", "shape": "cubic"})
+    before = state_by_name(core)
+    result, emitted = apply_edit(core, edit(action="add", object=column))
+    assert not result.ok and result.reason == "C1 would overlap the robot", result.reason
+    assert emitted == [(m.SCENE_EDITED, result)]
+    after = state_by_name(core)
+    assert set(after) == set(before)
+    for name, (q, v) in before.items():
+        np.testing.assert_array_equal(after[name][0], q, err_msg=name)
+    assert "C1" not in {o.id for o in core.scene_state.objects} and core.holding == "G22"
+    away = (finger[:2] - g22[:2]) / np.linalg.norm(finger[:2] - g22[:2])
+    spot = g22[:2] + away * 0.041  # its near face 1 mm off G22's: on the finger
+    moved, _ = apply_edit(core, edit(action="move", id="Y23", position=(float(spot[0]), float(spot[1]), 0.02)))
+    assert not moved.ok and "would overlap the robot" in moved.reason
+    np.testing.assert_array_equal(state_by_name(core)[mj_name("Y23")][0], before[mj_name("Y23")][0])

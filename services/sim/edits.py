@@ -10,7 +10,9 @@ Rules kept:
   cassette, holes) are the cell's build and stay.
 - A refusal changes nothing and says why: a bad or duplicate id, an unknown id, a fixture, a
   part not lying on a workbench or conveyor top (its footprint inside, its bottom on the top,
-  within DROP_M above it), or a part overlapping another part or the cassette.
+  within DROP_M above it), a part overlapping another part or the cassette (by the scene's
+  boxes), or one that MuJoCo's own geometry finds sinking into the robot, a fixture or a part
+  (a contact deeper than PENETRATION_M once it is in: the add or move is undone).
 - Add and remove edit the model through MuJoCo's MjSpec and recompile it (mj_recompile):
   positions, velocities, actuator state and contacts' warm start of everything else carry
   over by name, so the arm, the other parts and what the gripper squeezes go on as they were.
@@ -55,6 +57,8 @@ DROP_M = 0.01
 """A part's bottom may be up to this far above the surface it lands on (metres)."""
 SINK_M = 1e-3
 """... and this far below the top (rounding)."""
+PENETRATION_M = 1e-3
+"""MuJoCo contacts deeper than this (metres) refuse an edit (the part would be pushed out)."""
 TOUCH_M = 1e-4
 """Parts closer than this count as touching, not overlapping (metres)."""
 
@@ -193,15 +197,22 @@ class CellEditor:
                      edit.id or (edit.object.id if edit.object else ""), why)
             return self._result(edit, False, edit.id or (edit.object.id if edit.object else ""),
                                 why, None, False), []
-        held = core.holding == obj.id
-        if held:
-            core.holding = None
         if edit.action == "add":
             self._add(obj)
         elif edit.action == "remove":
             self._remove(obj.id)
         else:
-            self._move(obj)
+            undo = self._move(obj)
+        if edit.action != "remove":
+            what = self._intrusion(obj.id)
+            if what is not None:  # MuJoCo's own geometry: the robot, a wall, a part in the air
+                self._remove(obj.id) if edit.action == "add" else undo()
+                why = f"{obj.id} would overlap {what}"
+                log.info("edit refused action=%s id=%s reason=%s", edit.action, obj.id, why)
+                return self._result(edit, False, obj.id, why, None, False), []
+        held = core.holding == obj.id
+        if held:
+            core.holding = None
         core.edited[obj.id] = {"remove": "was taken away", "move": "was moved"}.get(edit.action, "")
         core.scene_state = core._make_scene()
         out: list = [(SCENE, core.scene_state)]
@@ -250,14 +261,44 @@ class CellEditor:
         self._recompile(tuple(o for o in core.cell.scene.objects if o.id != oid),
                         tuple(f for f in core.cell.free if f.id != oid))
 
-    def _move(self, obj: SceneObject) -> None:
+    def _move(self, obj: SceneObject):
+        """Put the part at its new pose, at rest; returns what puts it back as it was."""
         core = self.core
         joint = core.model.joint(mj_name(obj.id))
         q, v = joint.qposadr[0], joint.dofadr[0]
+        old_q, old_v = core.data.qpos[q:q + 7].copy(), core.data.qvel[v:v + 6].copy()
         core.data.qpos[q:q + 3] = obj.position
         core.data.qpos[q + 3:q + 7] = _yaw_quat(obj.yaw)
         core.data.qvel[v:v + 6] = 0.0
         mujoco.mj_forward(core.model, core.data)
+
+        def undo() -> None:
+            core.data.qpos[q:q + 7] = old_q
+            core.data.qvel[v:v + 6] = old_v
+            mujoco.mj_forward(core.model, core.data)
+
+        return undo
+
+    def _intrusion(self, oid: str) -> str | None:
+        """What the part's geom sinks into by more than PENETRATION_M in the model as it is
+        now (the bench and conveyor tops it lies on aside): 'the robot', a fixture or a part."""
+        core = self.core
+        m, d = core.model, core.data
+        geom = core._geom[oid]
+        kinds = {o.id: o.type for o in core.cell.scene.objects}
+        for k in range(d.ncon):
+            c = d.contact[k]
+            if geom not in (c.geom1, c.geom2) or c.dist >= -PENETRATION_M:
+                continue
+            other = c.geom2 if c.geom1 == geom else c.geom1
+            body = m.body(int(m.geom_bodyid[other])).name
+            if not body.startswith("scene/"):
+                return "the robot" if m.geom_bodyid[other] != 0 else (m.geom(other).name or "the floor")
+            other_id = body.removeprefix("scene/")
+            if kinds.get(other_id) in SURFACES:
+                continue
+            return other_id
+        return None
 
 
 def rebuild(core, objects: tuple[SceneObject, ...]) -> None:
