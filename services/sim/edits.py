@@ -40,7 +40,6 @@ import numpy as np
 from shared.messages import (
     JOINTS,
     SCENE,
-    SCENE_EDIT,
     SCENE_EDITED,
     SceneEdit,
     SceneEditResult,
@@ -188,7 +187,7 @@ class CellEditor:
         self.spec = spec
         core.model, core.data = model, data
 
-    def apply(self, edit: SceneEdit, stamp_ns: int) -> tuple[SceneEditResult, list]:
+    def apply(self, edit: SceneEdit) -> tuple[SceneEditResult, list]:
         core = self.core
         objects = {o.id: o for o in core._current_objects()}
         obj, why = check_edit(edit, objects)
@@ -319,14 +318,12 @@ def rebuild(core, objects: tuple[SceneObject, ...]) -> None:
     editor._ensure_spec()
 
 
-def apply_edit(core, edit: SceneEdit, stamp_ns: int = 0) -> tuple[SceneEditResult, list]:
+def apply_edit(core, edit: SceneEdit) -> tuple[SceneEditResult, list]:
     """Check and apply one edit to a SimCore: (the result, outputs to publish, the result
     last on SCENE_EDITED)."""
     editor = getattr(core, "_editor", None)
     if editor is None:
         editor = core._editor = CellEditor(core)
-    result, out = editor.apply(edit, stamp_ns)
+    result, out = editor.apply(edit)
     return result, [*out, (SCENE_EDITED, result)]
 
-
-__all__ = ["SCENE_EDIT", "apply_edit", "check_edit", "placement_problem"]
