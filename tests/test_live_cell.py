@@ -185,6 +185,12 @@ def test_the_issue_session_in_process(stack):
     assert r.kind == "done" and r.text == "I picked up O1.", r.text
     sim = stack.nodes["sim"].core
     assert sim.holding == "O1"
+    # taken out of the gripper: the sim, motion and the dialogue hold nothing any more
+    result, reply = conv.edit("/remove O1")
+    assert result.ok and result.held and sim.holding is None
+    assert stack.nodes["motion"].core.held is None
+    r = conv.say("pick up the leftmost red object")
+    assert r.kind == "queued", r.text
 
 
 def test_a_queued_part_taken_away_is_dropped_and_never_runs(stack):

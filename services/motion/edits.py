@@ -27,6 +27,8 @@ def on_edit(core, result: SceneEditResult) -> list:
         core.objects.pop(result.id, None)
     elif result.object is not None:
         core.objects[result.id] = result.object
+    if core.held is not None and core.held.object == result.id and (result.held or result.action == "remove"):
+        core.held = None  # taken out of the gripper
     if core.running is not None:
         return []
     touched = next((i for i, e in enumerate(core.queue)

@@ -108,8 +108,7 @@ class MotionNode:
         from services.motion.edits import on_edit
 
         outs = on_edit(self.core, result)
-        if outs:
-            self._save()
+        self._save()  # the world (and the gripper) changed even when the queue did not
         self._emit(outs)
 
     def on_request(self, req: MotionRequest) -> MotionResult:

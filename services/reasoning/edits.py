@@ -81,6 +81,8 @@ class EditFollower:
         words_changed = d.on_scene(self.scene_after(result))
         parts = [f"{oid} {WHAT.get(result.action, 'changed')}"]
         gone = result.action == "remove"
+        if (gone or result.held) and s.executing is None:
+            s.held = tuple(h for h in s.held if h != oid)  # not in the gripper any more
         if s.executing is not None:
             touched = result.held or any(c.object == oid or c.target == oid for c in s.queue)
             if touched:
@@ -153,9 +155,9 @@ class EditFollower:
                 dropped.append(f"the {c.action} of {c.object}")
                 continue
             s.queue = result.queue or s.queue
-        kept_picks = {c.object for c in s.queue if c.action == "pick"}
-        placed = {c.object for c in s.queue if c.action == "place"}
-        s.held = tuple(h for h in s.held if h in kept_picks and h not in placed)
+        kept = {c.id for c in s.queue}
+        unpicked = {c.object for c in old if c.action == "pick" and c.id not in kept}
+        s.held = tuple(h for h in s.held if h not in unpicked)
         if not dropped:
             return [f"I planned the queue again ({phrases.count_word(len(s.queue))} "
                     f"command{'s' if len(s.queue) != 1 else ''}). Say execute to run it."]

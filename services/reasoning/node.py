@@ -201,9 +201,9 @@ class ReasoningNode:
         self.stamp.ns = result.header.stamp_ns
         try:
             text, words = self.edits.on_edit(result)
-        except (BusTimeout, BusError) as exc:
+        except (BusTimeout, BusError, ValueError) as exc:
             log.warning("edit not followed through edit=%s reason=%s", result.edit_id, exc)
-            text, words = f"{result.id} changed, but a part of the system does not answer.", False
+            text, words = f"{result.id} changed, but I could not follow it through: {exc}.", False
         if words:
             self._publish_vocabulary(result.header.stamp_ns)
         self._reply(result.edit_id, self.dialogue.state.last_turn, text, "scene", ())
