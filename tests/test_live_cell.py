@@ -244,7 +244,7 @@ def test_motion_alone_drops_a_stale_plan():
 
 def _expected_facts(objects) -> set[str]:
     from services.reasoning.kb import facts_of
-    from services.reasoning.terms import Term, render
+    from shared.terms import Term, render
 
     out = {render(Term("object", ("robot",))), render(Term("property", ("robot", "type", "robot")))}
     for o in objects:

@@ -21,7 +21,7 @@ import tempfile
 from pathlib import Path
 
 from deploy.chat import Conversation
-from services.reasoning.terms import Term, render
+from shared.terms import Term, render
 from shared import messages as m
 from shared.bus import ZenohBus, zenoh_config
 from shared.scene import PAPER_SCENE, dump_scene, load_scene, random_scene
