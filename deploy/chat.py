@@ -83,7 +83,11 @@ def _chat(args) -> int:
     if args.connect:
         from shared.service import open_bus
 
-        bus = open_bus("chat", args.connect)
+        try:
+            bus = open_bus("chat", args.connect, cell=args.cell)
+        except ValueError as exc:  # not a cell name
+            print(f"benchtalk chat: {exc}", file=sys.stderr)
+            return 2
         from shared.bus import BusError  # noqa: F401  (open_bus raises it)
     else:
         from deploy.inproc import build
@@ -143,6 +147,9 @@ def register(sub) -> None:
     p.add_argument("--rapid-out", type=Path, default=None, help="write the RAPID module here on execute")
     p.add_argument("--connect", nargs="?", const=endpoint(), default=None,
                    help="talk to the running stack instead (router endpoint)")
+    p.add_argument("--cell", default=None,
+                   help="with --connect: the cell to talk to (default: $BENCHTALK_CELL, else the "
+                        "default cell)")
     p.add_argument("--person", type=_point, default=None, metavar="X,Y,Z",
                    help="where a person stands at the bench (metres), for '... from my side'")
     p.add_argument("--log-level", default="ERROR")

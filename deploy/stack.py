@@ -8,6 +8,13 @@ passwords for this run; `benchtalk stack compose --secure` prints deploy/compose
 the same stack with mutual TLS and access control.
 `benchtalk run NAME [ARGS...]` runs one service in the foreground.
 
+Cells: `benchtalk stack up --cell NAME --scene FILE` runs one cell's services (every key under
+benchtalk/NAME/, shared/messages.py) against a router that may serve other cells already:
+`--router` starts one, `--no-router` does not, and by default one is started unless something
+already listens on the endpoint. A named cell's state, logs, recording and other output are its
+own, in OUT/NAME/; the default cell's are in OUT/ as they always were. `--access --cells a,b` makes the router's rules and passwords for those cells; a
+cell joining that router takes its passwords with `--credentials FILE`.
+
 Services with state (reasoning, motion, sim) save it in OUT/state after every change; a
 service the supervisor restarts takes it back and goes on. `stack up` removes what a previous
 stack left there first, unless `--resume`.
@@ -27,7 +34,8 @@ from pathlib import Path
 
 import yaml
 
-from shared.bus import ACCESS_ENV, TLS_ENV, endpoint as default_endpoint
+from shared.bus import ACCESS_ENV, CELL_ENV, TLS_ENV, endpoint as default_endpoint
+from shared.messages import DEFAULT_CELL, check_cell
 from shared.scene import PAPER_SCENE
 
 log = logging.getLogger(__name__)
@@ -100,6 +108,7 @@ class Supervisor:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         env = dict(self.env)
         env["BENCHTALK_ZENOH"] = self.values["endpoint"]
+        env[CELL_ENV] = self.values.get("cell", DEFAULT_CELL)
         if self.values.get("credentials"):
             env[ACCESS_ENV] = self.values["credentials"]
         env["PYTHONUNBUFFERED"] = "1"
@@ -167,9 +176,26 @@ class Supervisor:
 
 
 def _values(args) -> dict[str, str]:
+    cell = check_cell(getattr(args, "cell", None) or DEFAULT_CELL)
     out = Path(args.out).resolve()
+    if cell != DEFAULT_CELL:
+        out = out / cell  # a named cell's state, logs, recording, RAPID and speech: its own
     return {"endpoint": args.endpoint or default_endpoint(), "scene": str(Path(args.scene).resolve()),
-            "out": str(out), "record": str(out / "recording.mcap"), "state": str(out / "state")}
+            "out": str(out), "record": str(out / "recording.mcap"), "state": str(out / "state"),
+            "logs": str(out / "logs"), "cell": cell}
+
+
+def router_running(endpoint: str, timeout: float = 1.0) -> bool:
+    """Whether something accepts TCP connections at a tcp/ or tls/ endpoint's address."""
+    import socket
+
+    _, _, address = endpoint.partition("/")
+    host, _, port = address.rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            return True
+    except (OSError, ValueError):
+        return False
 
 
 def fresh_state(folder: Path) -> list[Path]:
@@ -182,8 +208,16 @@ def fresh_state(folder: Path) -> list[Path]:
 
 
 def _up(args) -> int:
-    values = _values(args)
+    try:
+        values = _values(args)
+        cells = tuple(check_cell(c) for c in args.cells.split(",")) if args.cells else (values["cell"],)
+    except ValueError as exc:
+        print(f"benchtalk stack: {exc}", file=sys.stderr)
+        return 2
     specs = load_stack()
+    start_router = args.router if args.router is not None else not router_running(values["endpoint"])
+    if not start_router:
+        specs = [s for s in specs if s.name != ROUTER]
     if args.only:
         wanted = {ROUTER, *args.only.split(",")}
         unknown = wanted - {s.name for s in specs}
@@ -192,18 +226,20 @@ def _up(args) -> int:
                   f"{', '.join(s.name for s in specs)}", file=sys.stderr)
             return 2
         specs = [s for s in specs if s.name in wanted]
-    if args.access:
+    if args.credentials:
+        values.update(credentials=str(Path(args.credentials).resolve()))
+    elif args.access:
         from deploy.access import acl_text, users, write_credentials
 
         # Both made for this run: the passwords fresh, the rules from the keys as they are now.
         folder = Path(values["out"]) / "access"
-        credentials = write_credentials(folder / "credentials.txt", users())
-        (folder / "access.json5").write_text(acl_text())
+        credentials = write_credentials(folder / "credentials.txt", users(cells))
+        (folder / "access.json5").write_text(acl_text(cells))
         values.update(access=str(folder / "access.json5"), credentials=str(credentials))
     if not args.resume:
         for f in fresh_state(Path(values["state"])):
             log.info("state of a previous stack removed path=%s", f)
-    sup = Supervisor(specs, values, Path(values["out"]) / "logs")
+    sup = Supervisor(specs, values, Path(values["logs"]))
 
     def on_signal(signum, _frame) -> None:
         log.info("stopping signal=%s", signal.Signals(signum).name)
@@ -211,10 +247,12 @@ def _up(args) -> int:
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
-    print(f"benchtalk stack: router on {values['endpoint']}, output in {values['out']}")
+    router = "started" if start_router else "already running"
+    print(f"benchtalk stack: cell {values['cell']}, router on {values['endpoint']} ({router}), "
+          f"output in {values['out']}")
     for spec in specs:
         print(f"  {spec.name:<10} {' '.join(spec.argv(values)[1:])}")
-    if args.access:
+    if values.get("credentials"):
         print(f"access control on; other sessions: export {ACCESS_ENV}={values['credentials']}")
     sys.stdout.flush()
     return sup.run()
@@ -321,6 +359,18 @@ def register(sub) -> None:
     up.add_argument("--log-level", default="INFO")
     up.add_argument("--access", action="store_true",
                     help="access control (deploy/access.py) with fresh passwords in OUT/access")
+    up.add_argument("--cell", default=None,
+                    help="the cell these services form (keys benchtalk/CELL/...; default: the "
+                         "default cell, keys benchtalk/...)")
+    up.add_argument("--router", dest="router", action="store_true", default=None,
+                    help="start the router (default: unless one already listens on the endpoint)")
+    up.add_argument("--no-router", dest="router", action="store_false",
+                    help="do not start a router: join the one on the endpoint")
+    up.add_argument("--cells", default=None,
+                    help="with --access: comma-separated cells the router's rules and passwords "
+                         "cover (default: this cell)")
+    up.add_argument("--credentials", default=None, metavar="FILE",
+                    help="the password file of a router running under access control (join it)")
     up.add_argument("--resume", action="store_true",
                     help="take back the state a previous stack left in OUT/state (the dialogue, "
                          "the queue, the cell) instead of starting afresh")

@@ -26,14 +26,19 @@ from typing import Any, Callable
 import msgspec
 
 from shared.messages import (
+    ALL_CELLS,
+    DEFAULT_CELL,
     Header,
     Message,
     Service,
     Topic,
+    cell_key,
+    check_cell,
     decode,
     encode,
     liveliness_key,
     schema_name,
+    split_cell,
     type_for_key,
     type_for_schema,
 )
@@ -67,8 +72,17 @@ class BusError(RuntimeError):
     pass
 
 
+CELL_ENV = "BENCHTALK_CELL"
+"""The cell every process of a stack serves (read only in `cell()`); unset: the default cell."""
+
+
 def endpoint() -> str:
     return os.environ.get(ENDPOINT_ENV, DEFAULT_ENDPOINT)
+
+
+def cell() -> str:
+    """This process's cell: BENCHTALK_CELL, else the default cell (whose keys are today's)."""
+    return check_cell(os.environ.get(CELL_ENV) or DEFAULT_CELL)
 
 
 class Stamper:
@@ -123,18 +137,34 @@ class _Counters:
 
 
 class Bus:
-    """The interface every service codes against."""
+    """The interface every service codes against.
 
-    def __init__(self, source: str):
+    A bus serves one cell: services and handlers see logical keys (shared.messages), the bus
+    puts them on the wire in its cell (`wire`) and drops what another cell sends (`local`).
+    cell ALL_CELLS: every cell, wire keys as they are (a recorder of the whole plant)."""
+
+    def __init__(self, source: str, cell: str = DEFAULT_CELL):
         self.source = source
+        self.cell = cell if cell == ALL_CELLS else check_cell(cell)
         self.stamper = Stamper(source)
         self.counters = _Counters()
+
+    def wire(self, key: str) -> str:
+        """The key (expression) on the wire of a logical key in this bus's cell."""
+        return key if self.cell == ALL_CELLS else cell_key(key, self.cell)
+
+    def local(self, wire: str) -> str | None:
+        """The logical key of a wire key, None when it belongs to another cell."""
+        if self.cell == ALL_CELLS:
+            return wire
+        found = split_cell(wire)
+        return found[1] if found is not None and found[0] == self.cell else None
 
     # -- to implement
     def _put(self, key: str, schema: str, payload: bytes) -> None:
         raise NotImplementedError
 
-    def subscribe_raw(self, key_expr: str, handler: RawHandler) -> Handle:
+    def _subscribe(self, wire_expr: str, handler: RawHandler) -> Handle:
         raise NotImplementedError
 
     def serve(self, service: Service, handler: Callable[[Message], Message]) -> Handle:
@@ -159,11 +189,20 @@ class Bus:
     def publish(self, topic: Topic, msg: Message) -> None:
         if type(msg) is not topic.type:
             raise TypeError(f"{topic.key} carries {topic.type.__name__}, not {type(msg).__name__}")
-        self._put(topic.key, schema_name(topic.type), encode(msg))
+        self._put(self.wire(topic.key), schema_name(topic.type), encode(msg))
 
     def publish_raw(self, key: str, payload: bytes, schema: str = "") -> None:
-        """Put bytes on a key as they are (replay, fault tests)."""
-        self._put(key, schema, payload)
+        """Put bytes on a (logical) key as they are (replay, fault tests)."""
+        self._put(self.wire(key), schema, payload)
+
+    def subscribe_raw(self, key_expr: str, handler: RawHandler) -> Handle:
+        """Every frame on a (logical) key expression of this cell, with its logical key."""
+        def in_cell(wire: str, schema: str, payload: bytes) -> None:
+            key = self.local(wire)
+            if key is not None:
+                handler(key, schema, payload)
+
+        return self._subscribe(self.wire(key_expr), in_cell)
 
     def subscribe(self, topic: Topic, handler: Callable[[Any], None]) -> Handle:
         return self.subscribe_raw(topic.key, self._typed(topic.key, topic.type, handler))
@@ -257,17 +296,18 @@ class MemoryBus(Bus):
     def _put(self, key: str, schema: str, payload: bytes) -> None:
         self.hub.deliver(key, schema, payload)
 
-    def subscribe_raw(self, key_expr: str, handler: RawHandler) -> Handle:
+    def _subscribe(self, key_expr: str, handler: RawHandler) -> Handle:
         entry = (key_expr, handler)
         self.hub.subs.append(entry)
         return Handle(lambda: self.hub.subs.remove(entry))
 
     def serve(self, service: Service, handler: Callable[[Message], Message]) -> Handle:
-        self.hub.services[service.key] = (service, handler, self)
-        return Handle(lambda: self.hub.services.pop(service.key, None))
+        key = self.wire(service.key)
+        self.hub.services[key] = (service, handler, self)
+        return Handle(lambda: self.hub.services.pop(key, None))
 
     def request(self, service: Service, msg: Message, timeout: float = 5.0) -> Message:
-        entry = self.hub.services.get(service.key)
+        entry = self.hub.services.get(self.wire(service.key))
         if entry is None:
             raise BusTimeout(f"no reply on {service.key}: nobody serves it")
         _, handler, owner = entry
@@ -407,8 +447,9 @@ def _identity_of(conf) -> str:
 class ZenohBus(Bus):
     """The bus on a real Zenoh session."""
 
-    def __init__(self, source: str, session=None, *, conf=None, retry_s: float = 30.0):
-        super().__init__(source)
+    def __init__(self, source: str, session=None, *, conf=None, retry_s: float = 30.0,
+                 cell: str = DEFAULT_CELL):
+        super().__init__(source, cell)
         import zenoh
 
         self._zenoh = zenoh
@@ -460,7 +501,7 @@ class ZenohBus(Bus):
             )
         pub.put(payload, encoding=self._encoding(schema))
 
-    def subscribe_raw(self, key_expr: str, handler: RawHandler) -> Handle:
+    def _subscribe(self, key_expr: str, handler: RawHandler) -> Handle:
         def on_sample(sample) -> None:
             key = str(sample.key_expr)
             schema = self._schema_of(sample.encoding)
@@ -486,7 +527,7 @@ class ZenohBus(Bus):
                 if reply is None:
                     query.reply_err(b"the handler failed")
                     return
-                query.reply(service.key, encode(reply),
+                query.reply(wire, encode(reply),
                             encoding=self._encoding(schema_name(service.reply)))
             finally:
                 query.drop()
@@ -494,7 +535,8 @@ class ZenohBus(Bus):
         def on_query(query) -> None:
             self._inbox.put((answer, (query,)))
 
-        q = self.session.declare_queryable(service.key, on_query)
+        wire = self.wire(service.key)
+        q = self.session.declare_queryable(wire, on_query)
         self._declared.append(q)
 
         def undeclare() -> None:
@@ -512,7 +554,7 @@ class ZenohBus(Bus):
             return decode(encode(reply), service.reply)
         asked = time.monotonic()
         replies = self.session.get(
-            service.key, payload=encode(msg),
+            self.wire(service.key), payload=encode(msg),
             encoding=self._encoding(schema_name(service.request)), timeout=timeout,
         )
         for reply in replies:
@@ -532,11 +574,11 @@ class ZenohBus(Bus):
         raise BusTimeout(f"no reply on {service.key} within {timeout:.1f} s")
 
     def declare_alive(self, name: str) -> Handle:
-        token = self.session.liveliness().declare_token(liveliness_key(name))
+        token = self.session.liveliness().declare_token(self.wire(liveliness_key(name)))
         return Handle(token.undeclare)
 
     def watch_alive(self, handler: Callable[[str, bool], None]) -> Handle:
-        prefix = liveliness_key("")
+        prefix = self.wire(liveliness_key(""))
 
         def on_sample(sample) -> None:
             name = str(sample.key_expr)[len(prefix):]

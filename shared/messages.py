@@ -13,6 +13,7 @@ Rules this module keeps:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Generic, Literal, TypeVar
 
@@ -670,6 +671,67 @@ ALL_KEYS = _k("**")
 
 def liveliness_key(service: str) -> str:
     return f"{LIVELINESS_PREFIX}/{service}"
+
+
+# --------------------------------------------------------------------------------------------
+# Cells: one robot cell's services share a namespace on the bus
+#
+# Every key above is a *logical* key (benchtalk/<service>/<name>); the bus puts it on the wire
+# in its cell: `cell_key` is the one place that maps the two. The default cell's wire keys are
+# the logical keys themselves (what the committed recordings hold); a named cell's are
+# benchtalk/<cell>/<service>/<name>. A cell may not be named like a key's second chunk (a
+# service's segment, `alive`), so a wire key tells its cell unambiguously (`split_cell`).
+
+DEFAULT_CELL = "default"
+ALL_CELLS = "*"
+"""A bus of every cell at once (the plant's recorder): wire keys as they are."""
+CELL_NAME_CHARS = "abcdefghijklmnopqrstuvwxyz0123456789_-"
+
+
+@functools.cache
+def key_segments() -> frozenset[str]:
+    """The second chunks of the logical keys (asr, motion, alive, ...): no cell takes them."""
+    keys = [t.key for t in TOPICS] + [s.key for s in SERVICES] + [LIVELINESS_PREFIX]
+    return frozenset(k.split("/")[1] for k in keys)
+
+
+def check_cell(cell: str) -> str:
+    """The cell name if usable, else ValueError saying why."""
+    if cell in (DEFAULT_CELL, ALL_CELLS):
+        return cell
+    if not cell or len(cell) > 32 or cell[0] not in CELL_NAME_CHARS[:26] or \
+            any(c not in CELL_NAME_CHARS for c in cell):
+        raise ValueError(f"not a cell name: {cell!r} (a lowercase letter, then up to 31 of "
+                         "a-z 0-9 _ -)")
+    if cell in key_segments():
+        raise ValueError(f"not a cell name: {cell!r} is a key segment of every cell "
+                         f"({', '.join(sorted(key_segments()))})")
+    return cell
+
+
+def cell_key(key: str, cell: str) -> str:
+    """The wire key (or key expression) of a logical `key` in `cell`."""
+    if cell == DEFAULT_CELL:
+        return key
+    root, _, rest = key.partition("/")
+    if root != KEY_ROOT:
+        raise ValueError(f"not a benchtalk key: {key!r}")
+    return f"{KEY_ROOT}/{cell}/{rest}"
+
+
+def split_cell(wire: str) -> tuple[str, str] | None:
+    """(cell, logical key) of a wire key; None for a key outside benchtalk/."""
+    parts = wire.split("/")
+    if parts[0] != KEY_ROOT or len(parts) < 2:
+        return None
+    if parts[1] in key_segments() or len(parts) == 2 or parts[1] in ("*", "**"):
+        return DEFAULT_CELL, wire
+    return parts[1], "/".join((KEY_ROOT, *parts[2:]))
+
+
+def cell_user(service: str, cell: str) -> str:
+    """The identity (usrpwd user, certificate common name) of a cell's service."""
+    return service if cell == DEFAULT_CELL else f"{service}@{cell}"
 
 
 def message_types() -> tuple[type[Message], ...]:

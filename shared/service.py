@@ -15,7 +15,8 @@ import sys
 import threading
 from typing import Callable, Protocol
 
-from shared.bus import Bus, BusError, ZenohBus, endpoint, zenoh_config
+from shared.bus import Bus, BusError, ZenohBus, cell as env_cell, endpoint, zenoh_config
+from shared.messages import ALL_CELLS, cell_user
 
 log = logging.getLogger(__name__)
 
@@ -39,15 +40,20 @@ def add_bus_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log-level", default="INFO")
 
 
-def open_bus(name: str, connect: str | None = None, retry_s: float = 30.0) -> ZenohBus:
-    """The bus of the service (or tool) `name`; under access control it identifies as that
-    service's user, or as `client` for a name with no password or certificate."""
-    conf = zenoh_config("client", connect=(connect or endpoint(),), user=name)
-    return ZenohBus(name, conf=conf, retry_s=retry_s)
+def open_bus(name: str, connect: str | None = None, retry_s: float = 30.0,
+             cell: str | None = None) -> ZenohBus:
+    """The bus of the service (or tool) `name` in `cell` (default: BENCHTALK_CELL, else the
+    default cell); under access control it identifies as that cell's service user
+    (messages.cell_user), or as `client` for a name with no password or certificate.
+    cell ALL_CELLS ("*"): every cell's keys as they are on the wire."""
+    cell = cell or env_cell()
+    user = name if cell == ALL_CELLS else cell_user(name, cell)
+    conf = zenoh_config("client", connect=(connect or endpoint(),), user=user)
+    return ZenohBus(name, conf=conf, retry_s=retry_s, cell=cell)
 
 
 def run_service(name: str, build: Callable[[Bus], Node], connect: str | None = None,
-                stop: threading.Event | None = None) -> int:
+                stop: threading.Event | None = None, cell: str | None = None) -> int:
     """Run one service until SIGTERM/SIGINT (or `stop` is set). Returns the exit code."""
     stop = stop or threading.Event()
 
@@ -59,8 +65,8 @@ def run_service(name: str, build: Callable[[Bus], Node], connect: str | None = N
         signal.signal(signal.SIGTERM, on_signal)
         signal.signal(signal.SIGINT, on_signal)
     try:
-        bus = open_bus(name, connect)
-    except BusError as exc:
+        bus = open_bus(name, connect, cell=cell)
+    except (BusError, ValueError) as exc:
         log.error("cannot start service=%s reason=%s", name, exc)
         return 1
     node = None
@@ -69,7 +75,7 @@ def run_service(name: str, build: Callable[[Bus], Node], connect: str | None = N
         node = build(bus)  # configure
         node.activate()
         token = bus.declare_alive(name)
-        log.info("active service=%s endpoint=%s", name, connect or endpoint())
+        log.info("active service=%s cell=%s endpoint=%s", name, bus.cell, connect or endpoint())
         # A signal may land on any of the process's threads (Zenoh runs many); Python runs
         # its handler only when the main thread executes bytecode, so never block for good.
         while not stop.wait(0.2):

@@ -12,7 +12,10 @@ def _record(args) -> int:
     from services.recorder.node import RecorderNode
     from shared.service import run_service
 
-    return run_service("recorder", lambda bus: RecorderNode(bus, args.out), args.connect)
+    from shared.messages import ALL_CELLS
+
+    cell = ALL_CELLS if args.all_cells else args.cell
+    return run_service("recorder", lambda bus: RecorderNode(bus, args.out), args.connect, cell=cell)
 
 
 def replay_frames(bus, records, speed: float | None, progress: bool = True) -> int:
@@ -44,4 +47,8 @@ def register(sub) -> None:
     r = sub.add_parser("record", help="record every message on the bus to an MCAP file")
     r.add_argument("--out", type=Path, required=True)
     r.add_argument("--connect", default=None, help=f"router endpoint (default {endpoint()})")
+    r.add_argument("--cell", default=None,
+                   help="the cell to record (default: $BENCHTALK_CELL, else the default cell)")
+    r.add_argument("--all-cells", action="store_true",
+                   help="record every cell on the router, each frame under its wire key")
     r.set_defaults(func=_record)

@@ -5,7 +5,7 @@ import threading
 from pathlib import Path
 
 from shared.bus import Bus
-from shared.messages import ALL_KEYS, type_for_key
+from shared.messages import ALL_KEYS, LIVELINESS_PREFIX, split_cell, type_for_key
 from shared.recording import McapSink, RecordingError
 
 log = logging.getLogger(__name__)
@@ -42,9 +42,12 @@ class RecorderNode:
         log.info("recording out=%s", self.out)
 
     def on_frame(self, key: str, schema: str, payload: bytes) -> None:
-        cls = type_for_key(key)
+        # A recorder of one cell sees logical keys; of every cell, wire keys (kept as they are).
+        found = split_cell(key)
+        logical = found[1] if found is not None else key
+        cls = type_for_key(logical)
         if cls is None:
-            if not key.startswith("benchtalk/alive/"):
+            if not logical.startswith(LIVELINESS_PREFIX + "/"):
                 self.bus.bad_frame(key, "no message type is bound to this key")
             return
         msg = self.bus._check(key, cls, schema, payload)

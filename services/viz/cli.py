@@ -76,7 +76,8 @@ def run_live(args, announce=print) -> int:
     if output.viewer_url:
         announce(f"web viewer: {output.viewer_url}")
     try:
-        return run_service("viz", lambda bus: VizNode(bus, core, output), args.connect)
+        return run_service("viz", lambda bus: VizNode(bus, core, output), args.connect,
+                           cell=getattr(args, "cell", None))
     finally:
         output.close()
 
@@ -197,5 +198,7 @@ def register(sub) -> None:
                    help="make the --png a screenshot of the Rerun web viewer in headless Chromium "
                         "(Debian package chromium) instead of a matplotlib drawing")
     p.add_argument("--connect", default=None, help=f"router endpoint (default {endpoint()})")
+    p.add_argument("--cell", default=None,
+                   help="the cell to watch (default: $BENCHTALK_CELL, else the default cell)")
     p.add_argument("--log-level", default="WARNING")
     p.set_defaults(func=_run)
