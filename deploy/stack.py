@@ -220,7 +220,7 @@ def _up(args) -> int:
         specs = [s for s in specs if s.name != ROUTER]
     if args.only:
         wanted = {ROUTER, *args.only.split(",")}
-        unknown = wanted - {s.name for s in specs}
+        unknown = wanted - {s.name for s in specs} - {ROUTER}
         if unknown:
             print(f"unknown services: {', '.join(sorted(unknown))}; the stack has: "
                   f"{', '.join(s.name for s in specs)}", file=sys.stderr)

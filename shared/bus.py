@@ -285,13 +285,13 @@ class MemoryHub:
 
 
 class MemoryBus(Bus):
-    def __init__(self, source: str, hub: MemoryHub | None = None):
-        super().__init__(source)
+    def __init__(self, source: str, hub: MemoryHub | None = None, cell: str = DEFAULT_CELL):
+        super().__init__(source, cell)
         self.hub = hub or MemoryHub()
 
-    def endpoint(self, source: str) -> "MemoryBus":
-        """Another service's bus on the same hub."""
-        return MemoryBus(source, self.hub)
+    def endpoint(self, source: str, cell: str | None = None) -> "MemoryBus":
+        """Another service's bus on the same hub (in this bus's cell unless told)."""
+        return MemoryBus(source, self.hub, self.cell if cell is None else cell)
 
     def _put(self, key: str, schema: str, payload: bytes) -> None:
         self.hub.deliver(key, schema, payload)
