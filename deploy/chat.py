@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import queue
+import threading
 import sys
 import time
 from pathlib import Path
@@ -35,16 +36,63 @@ def reply_json(r: m.Reply) -> dict:
     }
 
 
-class Conversation:
-    """Send utterances, get the reply to each (matched by turn)."""
+NEEDED = ("language", "reasoning")
+"""The services a text turn's reply comes through."""
+LATE_S = 30.0
+"""After a lost service is back, how long a reply to words it may have had is still waited for."""
 
-    def __init__(self, bus, live: bool, timeout: float = 300.0):
+
+class Conversation:
+    """Send utterances, get the reply to each (matched by turn).
+
+    Live, it watches the liveliness of the services a reply needs (NEEDED). A turn said while
+    one is out of reach waits up to `patience` seconds for it to be back; a service lost while
+    it had the words (a partition, a host down) is waited for as long, then the reply for
+    `late` seconds more; no reply then is said plainly, a Reply of kind lost_contact ("I lost contact
+    with reasoning ..."), never a silent loss, and the words are not sent again (they may have
+    been acted on)."""
+
+    def __init__(self, bus, live: bool, timeout: float = 300.0, patience: float = 120.0,
+                 late: float = LATE_S):
         self.bus = bus
+        self.late = late
         self.live = live
         self.timeout = timeout
+        self.patience = patience
         self.replies: queue.Queue = queue.Queue()
         self.handle = bus.subscribe(m.REPLY, self.replies.put)
         self.turn = 0
+        self._alive: set[str] = set()
+        self._lost: set[str] = set()
+        self._changed = threading.Condition()
+        self._watch = bus.watch_alive(self._on_alive) if live else None
+
+    def _on_alive(self, name: str, alive: bool) -> None:
+        with self._changed:
+            if alive:
+                self._alive.add(name)
+            else:
+                self._alive.discard(name)
+                if name in NEEDED:
+                    self._lost.add(name)
+            self._changed.notify_all()
+
+    def _missing(self) -> list[str]:
+        return [n for n in NEEDED if n not in self._alive]
+
+    def _wait_back(self, timeout: float) -> list[str]:
+        """Wait until every needed service is alive; what is still missing after `timeout`."""
+        with self._changed:
+            self._changed.wait_for(lambda: not self._missing(), timeout)
+            return self._missing()
+
+    def _lost_contact(self, text: str, turn: int, names: list[str], had_it: bool) -> m.Reply:
+        who = " and ".join(names)
+        said = (f"I lost contact with {who} while it had your words; it may not have heard "
+                f"them. Say it again." if had_it else
+                f"I lost contact with {who}; your words were not sent. Say it again later.")
+        return m.Reply(header=self.bus.header(m.REPLY, 0), utterance=text, turn=turn, text=said,
+                       kind="lost_contact")
 
     def send(self, text: str) -> tuple[int, int]:
         """Say a line without waiting for its reply: (its turn, its stamp)."""
@@ -69,11 +117,37 @@ class Conversation:
                 return reply
 
     def say(self, text: str) -> m.Reply:
+        if self.live:
+            return self._say_live(text)
         turn, _ = self.send(text)
+        return self.reply_to(turn)
+
+    def _say_live(self, text: str) -> m.Reply:
+        missing = self._wait_back(self.patience)
+        if missing:
+            self.turn += 1
+            return self._lost_contact(text, self.turn, missing, had_it=False)
+        with self._changed:
+            self._lost.clear()
+        turn, _ = self.send(text)
+        deadline = time.monotonic() + self.timeout
+        while True:
+            try:
+                return self.reply_to(turn, timeout=min(1.0, max(deadline - time.monotonic(), 0)))
+            except TimeoutError:
+                pass
+            with self._changed:
+                lost = sorted(self._lost)
+            if lost:
+                break
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"no reply to {text!r}")
+        # A needed service went away while it had the words: wait for it, then for the reply.
+        missing = self._wait_back(self.patience)
         try:
-            return self.reply_to(turn)
+            return self.reply_to(turn, timeout=0.0 if missing else self.late)
         except TimeoutError:
-            raise TimeoutError(f"no reply to {text!r}") from None
+            return self._lost_contact(text, turn, missing or lost, had_it=True)
 
 
 def _chat(args) -> int:

@@ -1,0 +1,210 @@
+"""One cell across three hosts (network namespaces, tests/netns.py): the router on h0, language,
+spatial and the recorder on h1, sim, motion and reasoning on h2 (each host's `benchtalk stack
+up --no-router --cell plant`), the operator's session in the test's own namespace; every
+process connects over its host's own link. Faults between hosts, each in the middle of the
+paper's first dialogue: a partition of h2 longer than Zenoh's lease, then healed; h2's
+processes killed and started again from their persisted state; 5 % loss and 50 ms delay on
+every link (tc netem). What must hold: no command runs twice or is lost, a reply that could
+not be delivered is said (kind lost_contact), never lost silently, nothing moves without an
+execute that reached motion, and the dialogue completes.
+
+Skipped, with the reason, where this machine cannot make namespaces (or, for the netem test,
+has no sch_netem)."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from deploy import dialogues
+from deploy.chat import Conversation
+from shared import messages as m
+from shared.bus import ZenohBus, wait_alive, zenoh_config
+from shared.scene import PAPER_SCENE
+from tests.conftest import ROOT, Tap, service_env
+from tests.netns import Hosts, netem_missing, why_not
+
+CELL = "plant"
+PLACES = {"h1": "recorder,language,spatial", "h2": "sim,motion,reasoning"}
+EVERYONE = {s for v in PLACES.values() for s in v.split(",")}
+D1 = dialogues.load()[0]
+LEASE_S = 10.0
+"""Zenoh's default lease: a silent link is declared dead after it."""
+
+REASON = why_not()
+pytestmark = [pytest.mark.integration,
+              pytest.mark.skipif(REASON is not None, reason=f"no network namespaces: {REASON}")]
+
+
+class Plant:
+    def __init__(self, tmp: Path):
+        self.tmp = tmp
+        self.hosts = Hosts()
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.bus: ZenohBus | None = None
+        try:
+            log = open(tmp / "router.log", "wb")
+            self.router = subprocess.Popen(
+                self.hosts.router_argv(sys.executable, "--log-level", "WARNING"), cwd=ROOT,
+                env=service_env(self.hosts["operator"].endpoint), stdout=log,
+                stderr=subprocess.STDOUT)
+            for host in PLACES:
+                self.up(host)
+            op = self.hosts["operator"]
+            self.bus = ZenohBus("operator", conf=zenoh_config(connect=(op.endpoint,)), retry_s=30,
+                                cell=CELL)
+            self.tap = Tap(self.bus, m.ALL_KEYS)
+            wait_alive(self.bus, EVERYONE, timeout=180)
+        except Exception:
+            self.close()
+            raise
+
+    def up(self, host: str, resume: bool = False) -> None:
+        h = self.hosts[host]
+        out = self.tmp / host
+        out.mkdir(exist_ok=True)
+        argv = h.argv(sys.executable, "-m", "deploy.cli", "stack", "up", "--no-router",
+                      "--endpoint", h.endpoint, "--cell", CELL, "--scene", str(PAPER_SCENE),
+                      "--only", PLACES[host], "--out", str(out), *(["--resume"] if resume else []))
+        log = open(out / f"stack-{len(self.procs)}.log", "ab")
+        self.procs[host] = subprocess.Popen(argv, cwd=ROOT, env=service_env(h.endpoint),
+                                            stdout=log, stderr=subprocess.STDOUT)
+
+    def conversation(self, **kw) -> Conversation:
+        return Conversation(self.bus, live=True, timeout=180, **kw)
+
+    def scene(self) -> dict[str, m.SceneObject]:
+        s = self.bus.request(m.SCENE_GET, m.SceneRequest(header=self.bus.header(m.SCENE_GET, 1)),
+                             timeout=10)
+        return {o.id: o for o in s.objects}
+
+    def close(self) -> None:
+        if self.bus is not None:
+            self.bus.close()
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in self.procs.values():
+            try:
+                p.wait(30)
+            except subprocess.TimeoutExpired:
+                pass
+        if getattr(self, "router", None) is not None:
+            self.router.terminate()
+        self.hosts.close()
+
+
+@pytest.fixture
+def plant(tmp_path):
+    p = Plant(tmp_path)
+    yield p
+    p.close()
+
+
+def say(conv: Conversation, turn: dialogues.Turn) -> m.Reply:
+    reply = conv.say(turn.user)
+    assert reply.kind != "lost_contact", reply.text
+    problem = dialogues.reply_problem(turn, reply.text)
+    assert problem is None, problem
+    return reply
+
+
+def check_motion(plant: Plant) -> None:
+    """No command ran twice, nothing moved before an execute reached motion."""
+    items = plant.tap.snapshot()
+    steps = [(msg.command_id, msg.step) for k, msg in items
+             if k == m.SIM_EVENT.key and msg.status == "step_done"]
+    twice = [s for s, n in Counter(steps).items() if n > 1]
+    assert steps and not twice, f"steps run twice: {twice}"
+    first_sim = next(i for i, (k, _) in enumerate(items) if k == m.SIM_EVENT.key)
+    assert any(k == m.MOTION_EVENT.key and msg.status == "started" for k, msg in items[:first_sim])
+
+
+def finish(plant: Plant, conv: Conversation, turns) -> None:
+    for t in turns:
+        say(conv, t)
+    plant.tap.wait(lambda k, msg: k == m.SIM_EVENT.key and msg.status == "step_done", timeout=60)
+    problems = []
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:  # the object settles on the band
+        problems = dialogues.end_problems(D1, plant.scene())
+        if not problems:
+            break
+        time.sleep(0.5)
+    assert not problems, problems
+    check_motion(plant)
+
+
+def test_partition_mid_dialogue_then_heal(plant):
+    conv = plant.conversation(late=10.0)
+    for t in D1.turns[:3]:
+        say(conv, t)
+    before = plant.scene()["G11"].position
+
+    # h2 (reasoning, motion, sim) cut off for longer than the lease; "Execute" said meanwhile
+    plant.hosts.cut("h2")
+    cut_at = time.monotonic()
+    healed: dict[str, float] = {}
+
+    def heal() -> None:
+        plant.hosts.heal("h2")
+        healed["at"] = time.monotonic()
+
+    timer = threading.Timer(LEASE_S + 5.0, heal)
+    timer.start()
+    try:
+        during = conv.say(D1.turns[3].user)
+    finally:
+        timer.join()
+    wait_alive(plant.bus, EVERYONE, timeout=60)
+    recovered_s = time.monotonic() - healed["at"]
+    lost = during.kind == "lost_contact"
+    if lost:
+        assert during.text.startswith("I lost contact with reasoning"), during.text
+        # nothing moved on the words that may not have arrived
+        assert plant.scene()["G11"].position == pytest.approx(before, abs=0.01)
+        during = say(conv, D1.turns[3])
+    assert during.text == "I picked up G11.", during.text
+    print(f"\npartition of {healed['at'] - cut_at:.1f} s: services back {recovered_s:.1f} s after "
+          f"the heal; the reply to the words said meanwhile was "
+          f"{'lost_contact (said again after the heal)' if lost else 'delivered after the heal'}")
+    finish(plant, conv, D1.turns[4:])
+    # every turn got its reply or a clear lost_contact: none timed out silently
+    assert conv.turn == len(D1.turns) + (1 if lost else 0)
+
+
+def test_a_host_killed_and_restarted_goes_on_from_its_state(plant):
+    conv = plant.conversation(late=10.0)
+    for t in D1.turns[:3]:
+        say(conv, t)
+    killed = plant.hosts.kill("h2")  # the supervisor and sim, motion, reasoning
+    assert len(killed) >= 4
+    t0 = time.monotonic()
+    plant.up("h2", resume=True)
+    wait_alive(plant.bus, EVERYONE, timeout=120)
+    back_s = time.monotonic() - t0
+    # the plan queued before the kill is still there: the execute picks G11
+    reply = say(conv, D1.turns[3])
+    assert reply.text == "I picked up G11.", reply.text
+    print(f"\nh2 killed ({len(killed)} processes) and started again: alive after {back_s:.1f} s")
+    finish(plant, conv, D1.turns[4:])
+
+
+NETEM = why_not() or netem_missing()
+
+
+@pytest.mark.skipif(NETEM is not None, reason=f"tc netem unavailable: {NETEM}")
+def test_a_full_dialogue_through_loss_and_delay(plant):
+    for host in ("h1", "h2", "operator"):
+        plant.hosts.netem(host, "delay", "50ms", "loss", "5%")
+    conv = plant.conversation()
+    t0 = time.monotonic()
+    finish(plant, conv, D1.turns)
+    print(f"\ndialogue 1 through 5 % loss and 50 ms delay per link: {time.monotonic() - t0:.1f} s")
