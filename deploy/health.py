@@ -9,8 +9,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from shared.bus import CLIENT_USER, BusError, endpoint, zenoh_config
-from shared.messages import liveliness_key
+from shared.bus import CLIENT_USER, BusError, cell, endpoint, zenoh_config
+from shared.messages import cell_key, liveliness_key
 
 ROUTER = "router"
 
@@ -29,11 +29,12 @@ def alive(name: str, connect: str, timeout_s: float) -> tuple[bool, str]:
     try:
         if name == ROUTER:
             return True, f"router answers at {connect}"
-        replies = session.liveliness().get(liveliness_key(name), timeout=timeout_s)
+        key = cell_key(liveliness_key(name), cell())  # in this container's cell (BENCHTALK_CELL)
+        replies = session.liveliness().get(key, timeout=timeout_s)
         for reply in replies:
             if reply.ok is not None:
                 return True, f"{name} holds {reply.ok.key_expr}"
-        return False, f"{name} holds no liveliness token ({liveliness_key(name)})"
+        return False, f"{name} holds no liveliness token ({key})"
     finally:
         session.close()
 

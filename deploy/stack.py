@@ -69,6 +69,14 @@ class ServiceSpec:
                 *(a.format(**values) for a in self.args)]
 
 
+def load_cells(path: Path = STACK_FILE) -> dict[str, str]:
+    """The plant's cells: name -> scene file (relative to the repository), in file order."""
+    data = yaml.safe_load(path.read_text())
+    cells = data.get("cells") or {DEFAULT_CELL: {"scene": str(PAPER_SCENE.relative_to(ROOT))}}
+    return {check_cell(name): str((spec or {}).get("scene") or PAPER_SCENE.relative_to(ROOT))
+            for name, spec in cells.items()}
+
+
 def load_stack(path: Path = STACK_FILE) -> list[ServiceSpec]:
     """The router first, then the services in file order."""
     data = yaml.safe_load(path.read_text())
@@ -177,10 +185,11 @@ class Supervisor:
 
 def _values(args) -> dict[str, str]:
     cell = check_cell(getattr(args, "cell", None) or DEFAULT_CELL)
+    scene = args.scene or ROOT / load_cells().get(cell, str(PAPER_SCENE.relative_to(ROOT)))
     out = Path(args.out).resolve()
     if cell != DEFAULT_CELL:
         out = out / cell  # a named cell's state, logs, recording, RAPID and speech: its own
-    return {"endpoint": args.endpoint or default_endpoint(), "scene": str(Path(args.scene).resolve()),
+    return {"endpoint": args.endpoint or default_endpoint(), "scene": str(Path(scene).resolve()),
             "out": str(out), "record": str(out / "recording.mcap"), "state": str(out / "state"),
             "logs": str(out / "logs"), "cell": cell}
 
@@ -270,20 +279,31 @@ HEALTHCHECK = {"interval": "5s", "timeout": "10s", "retries": 3, "start_period":
 """How often the engine asks deploy/health.py whether a service holds its liveliness token."""
 
 
-def compose_text(specs: list[ServiceSpec] | None = None, secure: bool = False) -> str:
+def compose_text(specs: list[ServiceSpec] | None = None, secure: bool = False,
+                 cells: dict[str, str] | None = None) -> str:
     """compose.yaml; with `secure`, deploy/compose.secure.yaml: mutual TLS, identity by
     certificate, access control, certificates from ${BENCHTALK_SECRETS:-deploy/secrets}/tls.
 
     Every service is a container of benchtalk:latest on the project's network, restarted by
     the engine when it exits (unless stopped), healthy while it holds its liveliness token,
     logging to the engine (`docker-compose logs`); the router and the viewer's ports are
-    published on the host's 127.0.0.1 only."""
+    published on the host's 127.0.0.1 only. One router; each cell of `cells` (deploy/stack.yaml)
+    its own unit of the services, named <service>-<cell> outside the default cell, with its
+    output in /data/<cell> and its state in /data/state/<cell>; only the default cell's
+    ports are published."""
     specs = specs or load_stack()
+    cells = cells or load_cells()
     endpoint = SECURE_COMPOSE_ENDPOINT if secure else COMPOSE_ENDPOINT
-    values = {"endpoint": endpoint, "scene": "/app/shared/scenes/paper.yaml", "out": DATA,
-              "record": f"{DATA}/recording.mcap", "state": STATE}
+    if secure and set(cells) != {DEFAULT_CELL}:
+        raise ValueError("the secure compose file's access control (deploy/access.json5) is the "
+                         "default cell's only")
     services = {}
-    for spec in specs:
+    units = [(spec, cell) for cell in cells for spec in specs if spec.name != ROUTER or cell == next(iter(cells))]
+    for spec, cell in units:
+        named = cell != DEFAULT_CELL
+        out = f"{DATA}/{cell}" if named else DATA
+        values = {"endpoint": endpoint, "scene": f"/app/{cells[cell]}", "out": out,
+                  "record": f"{out}/recording.mcap", "state": f"{STATE}/{cell}" if named else STATE}
         argv = ["python" if a == sys.executable else a for a in spec.argv(values)]
         argv += list(spec.container_args)
         if spec.name == ROUTER:
@@ -294,12 +314,13 @@ def compose_text(specs: list[ServiceSpec] | None = None, secure: bool = False) -
         entry = {
             "image": "benchtalk:latest",
             "command": argv,
-            "environment": {"BENCHTALK_ZENOH": endpoint, "MUJOCO_GL": "egl"},
+            "environment": {"BENCHTALK_ZENOH": endpoint, "MUJOCO_GL": "egl",
+                            **({CELL_ENV: cell} if named and spec.name != ROUTER else {})},
             "restart": "unless-stopped",
             "healthcheck": {"test": ["CMD", "python", "-m", "deploy.health", spec.name],
                             **HEALTHCHECK},
         }
-        if spec.ports:
+        if spec.ports and not named:
             entry["ports"] = [f"127.0.0.1:${{{PORT_ENV}{p}:-{p}}}:{p}" for p in spec.ports]
         if secure:
             entry["environment"][TLS_ENV] = f"{SECRETS_MOUNT}/tls"
@@ -316,7 +337,7 @@ def compose_text(specs: list[ServiceSpec] | None = None, secure: bool = False) -
         if secure:
             secrets = f"${{BENCHTALK_SECRETS:-./secrets}}:{SECRETS_MOUNT}:ro"
             entry.setdefault("volumes", []).append(secrets)
-        services[spec.name] = entry
+        services[f"{spec.name}-{cell}" if named and spec.name != ROUTER else spec.name] = entry
     # version 3.8: Debian 12's docker-compose (1.29) validates it offline, Compose v2 reads it too.
     doc = {"version": "3.8", "services": services, "volumes": {v: {} for v in VOLUMES}}
     header = ("# Generated from deploy/stack.yaml by `benchtalk stack compose > compose.yaml`;\n"
@@ -352,7 +373,8 @@ def register(sub) -> None:
     p = sub.add_parser("stack", help="bring the whole stack up, supervised; or print compose.yaml")
     s = p.add_subparsers(dest="stack_command", metavar="ACTION", required=True)
     up = s.add_parser("up", help="start the router and every service; Ctrl-C stops them all")
-    up.add_argument("--scene", default=str(PAPER_SCENE))
+    up.add_argument("--scene", default=None,
+                    help="the cell's scene (default: the cell's in deploy/stack.yaml, else the paper's)")
     up.add_argument("--out", default="benchtalk-out", help="folder for the recording and logs")
     up.add_argument("--endpoint", default=None, help=f"router endpoint (default {default_endpoint()})")
     up.add_argument("--only", default=None, help="comma-separated subset of services")

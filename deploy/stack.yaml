@@ -5,6 +5,13 @@
 # {out}/state: reasoning.json, motion.json, sim.json) are filled in by the launcher.
 # `container:` is for compose.yaml only: more arguments, and ports published on the host's
 # 127.0.0.1 only.
+# `cells:` the plant's cells, each one unit of the services below with a scene of its own
+# (compose.yaml: a cell's services are <service> in the default cell, <service>-<cell> in
+# another, each with BENCHTALK_CELL set); `benchtalk stack up --cell NAME` runs one of them
+# and takes its scene from here unless given --scene.
+cells:
+  default:
+    scene: shared/scenes/paper.yaml
 router:
   listen: "{endpoint}"
   container:

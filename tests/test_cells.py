@@ -316,3 +316,31 @@ def _drain(inbox: Inbox) -> list:
         except queue.Empty:
             inbox.items.extend(out)
             return out
+
+
+def test_compose_describes_every_cell_of_the_stack_file(tmp_path):
+    from deploy.stack import STACK_FILE, compose_text, load_cells, load_stack
+    import yaml
+
+    assert load_cells() == {m.DEFAULT_CELL: "shared/scenes/paper.yaml"}
+    data = yaml.safe_load(STACK_FILE.read_text())
+    data["cells"]["b"] = {"scene": "shared/scenes/paper.yaml"}
+    two = tmp_path / "stack.yaml"
+    two.write_text(yaml.safe_dump(data, sort_keys=False))
+    cells = load_cells(two)
+    text = compose_text(cells=cells)
+    services = yaml.safe_load(text)["services"]
+    names = [s.name for s in load_stack()]
+    assert list(services) == names + [f"{n}-b" for n in names[1:]]
+    for n in names[1:]:
+        assert "BENCHTALK_CELL" not in services[n]["environment"]
+        assert services[f"{n}-b"]["environment"]["BENCHTALK_CELL"] == "b"
+        assert "ports" not in services[f"{n}-b"]
+    assert "/data/state/b" in services["reasoning-b"]["command"]
+    (tmp_path / "compose.yaml").write_text(text)
+    out = subprocess.run(["docker-compose", "-f", str(tmp_path / "compose.yaml"), "config",
+                          "--services"], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    assert sorted(out.stdout.split()) == sorted(services)
+    with pytest.raises(ValueError, match="default cell's only"):
+        compose_text(secure=True, cells=cells)
