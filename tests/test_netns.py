@@ -149,9 +149,16 @@ def test_partition_mid_dialogue_then_heal(plant):
     before = plant.scene()["G11"].position
 
     # h2 (reasoning, motion, sim) cut off for longer than the lease; "Execute" said meanwhile
+    back: dict[str, float] = {}
+
+    def on_alive(name: str, alive: bool) -> None:
+        if alive and "at" in healed:
+            back[name] = time.monotonic() - healed["at"]
+
+    healed: dict[str, float] = {}
+    watch = plant.bus.watch_alive(on_alive)
     plant.hosts.cut("h2")
     cut_at = time.monotonic()
-    healed: dict[str, float] = {}
 
     def heal() -> None:
         plant.hosts.heal("h2")
@@ -164,7 +171,10 @@ def test_partition_mid_dialogue_then_heal(plant):
     finally:
         timer.join()
     wait_alive(plant.bus, EVERYONE, timeout=60)
-    recovered_s = time.monotonic() - healed["at"]
+    watch.close()
+    h2 = set(PLACES["h2"].split(","))
+    assert h2 <= set(back), f"h2's services never went and came back: {back}"
+    recovered_s = max(back[n] for n in h2)
     lost = during.kind == "lost_contact"
     if lost:
         assert during.text.startswith("I lost contact with reasoning"), during.text
@@ -172,8 +182,8 @@ def test_partition_mid_dialogue_then_heal(plant):
         assert plant.scene()["G11"].position == pytest.approx(before, abs=0.01)
         during = say(conv, D1.turns[3])
     assert during.text == "I picked up G11.", during.text
-    print(f"\npartition of {healed['at'] - cut_at:.1f} s: services back {recovered_s:.1f} s after "
-          f"the heal; the reply to the words said meanwhile was "
+    print(f"\npartition of {healed['at'] - cut_at:.1f} s: h2's services back on the bus "
+          f"{recovered_s:.1f} s after the heal; the reply to the words said meanwhile was "
           f"{'lost_contact (said again after the heal)' if lost else 'delivered after the heal'}")
     finish(plant, conv, D1.turns[4:])
     # every turn got its reply or a clear lost_contact: none timed out silently
