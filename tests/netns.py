@@ -3,7 +3,10 @@
 namespace ("operator"), has a point-to-point link to h0 and connects to the router over its
 own address. Faults: `cut(host)` takes the link down at h0's end (a pulled cable), `heal(host)`
 brings it back; `kill(host)` SIGKILLs every process in the host's namespace; `netem(host, ...)`
-adds delay and loss on both ends of its link (needs the kernel's sch_netem).
+adds delay and loss on both ends of its link (needs the kernel's sch_netem). Where the kernel
+has no netem: `drop(host, p)` drops packets at random on h0's end of the link, both ways
+(iptables' statistic match, in h0's namespace only), and `relay(host, ms)` runs
+tests/delay_relay.py in h0, a TCP relay to the router that delays every byte by `ms` each way.
 
 Every name carries a per-run tag, so runs side by side do not meet; `close()` removes all."""
 
@@ -18,6 +21,7 @@ import time
 from dataclasses import dataclass, field
 
 PORT = 7447
+RELAY_PORT = 7448
 
 
 class NetnsUnavailable(RuntimeError):
@@ -118,6 +122,8 @@ class Hosts:
             self.close()
             raise
 
+    relays: list = field(default_factory=list)
+
     def __getitem__(self, name: str) -> Host:
         return self.hosts[name]
 
@@ -156,6 +162,27 @@ class Hosts:
             at = ["ip", "netns", "exec", ns] if ns else []
             subprocess.run([*at, "tc", "qdisc", "add", "dev", dev, "root", "netem", *spec],
                            check=True, capture_output=True, text=True)
+
+    def drop(self, name: str, probability: float) -> None:
+        """Packets of the host's link dropped at random, both ways, at h0's end."""
+        dev = self.hosts[name].link_at_h0
+        for chain, way in (("INPUT", "-i"), ("OUTPUT", "-o")):
+            subprocess.run(["ip", "netns", "exec", self.router_ns, "iptables", "-A", chain, way,
+                            dev, "-m", "statistic", "--mode", "random", "--probability",
+                            str(probability), "-j", "DROP"], check=True, capture_output=True)
+
+    def relay(self, name: str, delay_ms: float, python: str) -> str:
+        """A relay in h0 on the host's router address that delays every byte by delay_ms each
+        way; returns the endpoint the host's processes connect to instead of the router's."""
+        h = self.hosts[name]
+        proc = subprocess.Popen(
+            ["ip", "netns", "exec", self.router_ns, python, "-m", "tests.delay_relay",
+             f"{h.router_address}:{RELAY_PORT}", f"{h.router_address}:{PORT}", str(delay_ms)],
+            cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+            stdout=subprocess.PIPE, text=True)
+        proc.stdout.readline()  # "relaying ...": it listens
+        self.relays.append(proc)
+        return f"tcp/{h.router_address}:{RELAY_PORT}"
 
     def close(self) -> None:
         for name in (*self.names, "h0"):

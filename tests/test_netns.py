@@ -44,12 +44,17 @@ pytestmark = [pytest.mark.integration,
 
 
 class Plant:
-    def __init__(self, tmp: Path):
+    def __init__(self, tmp: Path, degrade=None):
+        """degrade(hosts) -> {host: endpoint}: faults on the links before anything starts,
+        and the endpoints that replace the router's (a delaying relay)."""
         self.tmp = tmp
         self.hosts = Hosts()
         self.procs: dict[str, subprocess.Popen] = {}
         self.bus: ZenohBus | None = None
+        self.endpoints = {n: h.endpoint for n, h in self.hosts.hosts.items()}
         try:
+            if degrade is not None:
+                self.endpoints.update(degrade(self.hosts))
             log = open(tmp / "router.log", "wb")
             self.router = subprocess.Popen(
                 self.hosts.router_argv(sys.executable, "--log-level", "WARNING"), cwd=ROOT,
@@ -57,9 +62,8 @@ class Plant:
                 stderr=subprocess.STDOUT)
             for host in PLACES:
                 self.up(host)
-            op = self.hosts["operator"]
-            self.bus = ZenohBus("operator", conf=zenoh_config(connect=(op.endpoint,)), retry_s=30,
-                                cell=CELL)
+            self.bus = ZenohBus("operator", conf=zenoh_config(connect=(self.endpoints["operator"],)),
+                                retry_s=60, cell=CELL)
             self.tap = Tap(self.bus, m.ALL_KEYS)
             wait_alive(self.bus, EVERYONE, timeout=180)
         except Exception:
@@ -70,11 +74,12 @@ class Plant:
         h = self.hosts[host]
         out = self.tmp / host
         out.mkdir(exist_ok=True)
+        endpoint = self.endpoints[host]
         argv = h.argv(sys.executable, "-m", "deploy.cli", "stack", "up", "--no-router",
-                      "--endpoint", h.endpoint, "--cell", CELL, "--scene", str(PAPER_SCENE),
+                      "--endpoint", endpoint, "--cell", CELL, "--scene", str(PAPER_SCENE),
                       "--only", PLACES[host], "--out", str(out), *(["--resume"] if resume else []))
         log = open(out / f"stack-{len(self.procs)}.log", "ab")
-        self.procs[host] = subprocess.Popen(argv, cwd=ROOT, env=service_env(h.endpoint),
+        self.procs[host] = subprocess.Popen(argv, cwd=ROOT, env=service_env(endpoint),
                                             stdout=log, stderr=subprocess.STDOUT)
 
     def conversation(self, **kw) -> Conversation:
@@ -207,14 +212,44 @@ def test_a_host_killed_and_restarted_goes_on_from_its_state(plant):
     finish(plant, conv, D1.turns[4:])
 
 
-NETEM = why_not() or netem_missing()
+NETEM = REASON or netem_missing()
+LINKS = ("h1", "h2", "operator")
+
+
+def netem(hosts: Hosts) -> dict[str, str]:
+    for host in LINKS:
+        hosts.netem(host, "delay", "50ms", "loss", "5%")
+    return {}
+
+
+def drop_and_relay(hosts: Hosts) -> dict[str, str]:
+    for host in LINKS:
+        hosts.drop(host, 0.05)
+    return {host: hosts.relay(host, 50, sys.executable) for host in LINKS}
+
+
+def full_dialogue(tmp_path: Path, degrade, how: str) -> None:
+    t0 = time.monotonic()
+    plant = Plant(tmp_path, degrade)
+    try:
+        up = time.monotonic() - t0
+        conv = plant.conversation()
+        t1 = time.monotonic()
+        finish(plant, conv, D1.turns)
+        print(f"\ndialogue 1 ({len(D1.turns)} turns) through {how}: {time.monotonic() - t1:.1f} s "
+              f"(the plant up in {up:.1f} s)")
+    finally:
+        plant.close()
 
 
 @pytest.mark.skipif(NETEM is not None, reason=f"tc netem unavailable: {NETEM}")
-def test_a_full_dialogue_through_loss_and_delay(plant):
-    for host in ("h1", "h2", "operator"):
-        plant.hosts.netem(host, "delay", "50ms", "loss", "5%")
-    conv = plant.conversation()
-    t0 = time.monotonic()
-    finish(plant, conv, D1.turns)
-    print(f"\ndialogue 1 through 5 % loss and 50 ms delay per link: {time.monotonic() - t0:.1f} s")
+def test_a_full_dialogue_through_loss_and_delay(tmp_path):
+    full_dialogue(tmp_path, netem, "5 % loss + 50 ms delay each way on every link (tc netem)")
+
+
+@pytest.mark.skipif(NETEM is None, reason="tc netem works here: the test above covers it")
+def test_a_full_dialogue_through_dropped_packets_and_a_delaying_relay(tmp_path):
+    """Where the kernel has no netem: 5 % of the packets dropped each way on every link
+    (iptables, in the kernel: TCP retransmits) and 50 ms each way added by a relay."""
+    full_dialogue(tmp_path, drop_and_relay,
+                  "5 % packets dropped each way (iptables) + 50 ms each way (relay) on every link")
