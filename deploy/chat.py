@@ -50,7 +50,8 @@ class Conversation:
     it had the words (a partition, a host down) is waited for as long, then the reply for
     `late` seconds more; no reply then is said plainly, a Reply of kind lost_contact ("I lost contact
     with reasoning ..."), never a silent loss, and the words are not sent again (they may have
-    been acted on)."""
+    been acted on). lost_contact is this front end's own kind: a Reply made here, never
+    published (the reasoner's kinds are in shared/messages.py)."""
 
     def __init__(self, bus, live: bool, timeout: float = 300.0, patience: float = 120.0,
                  late: float = LATE_S):

@@ -364,9 +364,7 @@ class Reply(Message, frozen=True, kw_only=True):
     """What the robot says after a turn, and the dialogue state it leaves.
 
     kind: count | which | queued | selected | declared | executing | done | cancelled |
-      refused | no_match | not_understood | not_caught | error; lost_contact: made by the
-      operator's front end (deploy/chat.py), never published, when a service the reply needs
-      was out of reach while it had the words.
+      refused | no_match | not_understood | not_caught | error.
     """
 
     utterance: str
