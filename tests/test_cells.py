@@ -344,3 +344,34 @@ def test_compose_describes_every_cell_of_the_stack_file(tmp_path):
     assert sorted(out.stdout.split()) == sorted(services)
     with pytest.raises(ValueError, match="default cell's only"):
         compose_text(secure=True, cells=cells)
+
+
+def test_the_front_end_says_a_reply_lost_with_its_service():
+    """deploy/chat.py's Conversation, live: the reasoner gone while it had the words gives a
+    lost_contact reply after `patience`, and words said while it is away are not sent."""
+    import threading
+
+    from deploy.chat import NEEDED, Conversation
+
+    bus = MemoryBus("chat")
+    tokens = {n: bus.endpoint(n).declare_alive(n) for n in NEEDED}
+    sent: list[m.Utterance] = []
+    bus.subscribe(m.TEXT_IN, sent.append)
+    conv = Conversation(bus, live=True, timeout=10, patience=0.5, late=0.2)
+    threading.Timer(0.3, tokens["reasoning"].close).start()
+    t0 = time.monotonic()
+    r = conv.say("pick up a green object")
+    assert r.kind == "lost_contact" and r.turn == 1
+    assert r.text.startswith("I lost contact with reasoning while it had your words"), r.text
+    assert time.monotonic() - t0 < 5
+    assert [u.text for u in sent] == ["pick up a green object"]
+    r = conv.say("execute")
+    assert r.kind == "lost_contact" and "your words were not sent" in r.text
+    assert len(sent) == 1
+    # back again: the words go out, and the reply that comes is the one returned
+    tokens["reasoning"] = bus.endpoint("reasoning").declare_alive("reasoning")
+    replier = bus.endpoint("reasoning")
+    replier.subscribe(m.TEXT_IN, lambda u: replier.publish(m.REPLY, m.Reply(
+        header=replier.header(m.REPLY, 1), utterance=u.text, turn=u.turn, text="ok", kind="queued")))
+    r = conv.say("pick up a green object")
+    assert (r.kind, r.text, r.turn) == ("queued", "ok", 3)
