@@ -214,7 +214,7 @@ B_DIALOGUE = ("Pick up a green object.", "Put it on the left conveyor.", "Execut
 def test_two_cells_on_one_router_each_keep_their_dialogue(tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     a, a_err = stack_up(endpoint, tmp_path, m.DEFAULT_CELL, PAPER_SCENE, "--router")
-    b = b_err = None
+    b = b_err = plant = None
     buses: list[ZenohBus] = []
     chats: list[Chat] = []
     names = {n for n in TEXT_SERVICES.split(",")}
@@ -222,12 +222,16 @@ def test_two_cells_on_one_router_each_keep_their_dialogue(tmp_path):
         a_err.wait(r"started service=router")
         assert a.poll() is None
         b, b_err = stack_up(endpoint, tmp_path, "b", CELL_B_SCENE)  # joins the running router
+        plant = subprocess.Popen(
+            [sys.executable, "-m", "deploy.cli", "record", "--all-cells", "--connect", endpoint,
+             "--out", str(tmp_path / "plant.mcap")], cwd=ROOT, env=service_env(endpoint))
         for cell in (m.DEFAULT_CELL, "b"):
             buses.append(ZenohBus(f"watch-{cell}", conf=zenoh_config(connect=(endpoint,)),
                                   retry_s=30, cell=cell))
         watch_a, watch_b = buses
         for w in buses:
             wait_alive(w, names, timeout=180)
+        wait_alive(watch_a, {"plant-recorder"}, timeout=60)  # its token: benchtalk/alive/...
         joints_a, joints_b = Inbox(watch_a, m.JOINTS), Inbox(watch_b, m.JOINTS)
         events_a, events_b = Inbox(watch_a, m.SIM_EVENT), Inbox(watch_b, m.SIM_EVENT)
         scene_a = watch_a.request(m.SCENE_GET, m.SceneRequest(header=watch_a.header(m.SCENE_GET, 1)))
@@ -289,8 +293,10 @@ def test_two_cells_on_one_router_each_keep_their_dialogue(tmp_path):
             c.proc.kill()
         for w in buses:
             w.close()
+        code_p = stop(plant) if plant else 0
         code_b = stop(b) if b else 0
         code_a = stop(a)
+    assert code_p == 0
     assert code_b == 0, "".join(b_err.lines)
     assert code_a == 0, "".join(a_err.lines)
     # each recorder heard its own cell only; the default cell's state and logs where they were,
@@ -300,6 +306,11 @@ def test_two_cells_on_one_router_each_keep_their_dialogue(tmp_path):
     assert {r.msg.scene for r in rec_a if isinstance(r.msg, m.SceneState)} == {"paper-figure-5"}
     assert {r.msg.scene for r in rec_b if isinstance(r.msg, m.SceneState)} == {"cell-b"}
     assert all(m.split_cell(r.key)[0] == m.DEFAULT_CELL for r in rec_a + rec_b)
+    # the plant's recorder heard both, each frame under its wire key
+    rec_all = list(read_recording(tmp_path / "plant.mcap"))
+    replies = {(m.split_cell(r.key)[0], r.msg.text) for r in rec_all if isinstance(r.msg, m.Reply)}
+    assert (m.DEFAULT_CELL, "I picked up G11.") in replies
+    assert ("b", "I put G1 on the conveyor band on the left.") in replies
     assert (tmp_path / "state" / "reasoning.json").is_file()
     assert (tmp_path / "b" / "state" / "reasoning.json").is_file()
     assert (tmp_path / "b" / "logs" / "reasoning.log").is_file()

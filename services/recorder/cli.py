@@ -15,7 +15,9 @@ def _record(args) -> int:
     from shared.messages import ALL_CELLS
 
     cell = ALL_CELLS if args.all_cells else args.cell
-    return run_service("recorder", lambda bus: RecorderNode(bus, args.out), args.connect, cell=cell)
+    # The plant's recorder is no cell's `recorder`: its liveliness token says so.
+    name = "plant-recorder" if args.all_cells else "recorder"
+    return run_service(name, lambda bus: RecorderNode(bus, args.out), args.connect, cell=cell)
 
 
 def replay_frames(bus, records, speed: float | None, progress: bool = True) -> int:
