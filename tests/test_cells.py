@@ -211,9 +211,14 @@ B_DIALOGUE = ("Pick up a green object.", "Put it on the left conveyor.", "Execut
 
 
 @pytest.mark.integration
-def test_two_cells_on_one_router_each_keep_their_dialogue(tmp_path):
+@pytest.mark.parametrize("access", [False, True], ids=["open", "access-control"])
+def test_two_cells_on_one_router_each_keep_their_dialogue(tmp_path, monkeypatch, access):
+    """With access-control: the first stack starts the router with both cells' rules and
+    passwords (`--access --cells default,b`), the second joins with `--credentials`, and a
+    session with the default cell's reasoning identity cannot ask cell b's motion."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    a, a_err = stack_up(endpoint, tmp_path, m.DEFAULT_CELL, PAPER_SCENE, "--router")
+    guard = ("--access", "--cells", "default,b") if access else ()
+    a, a_err = stack_up(endpoint, tmp_path, m.DEFAULT_CELL, PAPER_SCENE, "--router", *guard)
     b = b_err = plant = None
     buses: list[ZenohBus] = []
     chats: list[Chat] = []
@@ -221,7 +226,12 @@ def test_two_cells_on_one_router_each_keep_their_dialogue(tmp_path):
     try:
         a_err.wait(r"started service=router")
         assert a.poll() is None
-        b, b_err = stack_up(endpoint, tmp_path, "b", CELL_B_SCENE)  # joins the running router
+        joining = ()
+        if access:
+            credentials = tmp_path / "access" / "credentials.txt"
+            monkeypatch.setenv(ACCESS_ENV, str(credentials))
+            joining = ("--credentials", str(credentials))
+        b, b_err = stack_up(endpoint, tmp_path, "b", CELL_B_SCENE, *joining)  # joins the router
         plant = subprocess.Popen(
             [sys.executable, "-m", "deploy.cli", "record", "--all-cells", "--connect", endpoint,
              "--out", str(tmp_path / "plant.mcap")], cwd=ROOT, env=service_env(endpoint))
@@ -237,6 +247,21 @@ def test_two_cells_on_one_router_each_keep_their_dialogue(tmp_path):
         scene_a = watch_a.request(m.SCENE_GET, m.SceneRequest(header=watch_a.header(m.SCENE_GET, 1)))
         scene_b = watch_b.request(m.SCENE_GET, m.SceneRequest(header=watch_b.header(m.SCENE_GET, 1)))
         assert scene_a.scene == "paper-figure-5" and scene_b.scene == "cell-b"
+        if access:
+            intruder = ZenohBus("reasoning", conf=zenoh_config(connect=(endpoint,), user="reasoning"),
+                                retry_s=30, cell="b")  # the default cell's reasoner, on b's keys
+            own = ZenohBus("reasoning", conf=zenoh_config(connect=(endpoint,), user="reasoning@b"),
+                           retry_s=30, cell="b")  # b's own reasoner identity: served
+            buses += [intruder, own]
+
+            def plan(bus: ZenohBus) -> m.MotionResult:
+                return bus.request(m.MOTION_REQUEST, m.MotionRequest(
+                    header=bus.header(m.MOTION_REQUEST, 1), action="plan_only",
+                    command_id=f"from-{bus.source}", object="G1"), timeout=10)
+
+            assert plan(own).command_id == "from-reasoning"
+            with pytest.raises(BusTimeout, match="access control"):
+                plan(intruder)
 
         env = service_env(endpoint)
         chat_a, chat_b = Chat(endpoint, m.DEFAULT_CELL, env), Chat(endpoint, "b", env)
