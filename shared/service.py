@@ -2,8 +2,9 @@
 
 A service provides a `Node`: built with its bus and config (configure: load the heavy
 resources), `activate()` declares its subscribers, queryables and publishers, `close()`
-undeclares and flushes. `run_service` opens the Zenoh bus, holds a liveliness token under
-benchtalk/alive/<name>, waits for SIGTERM/SIGINT and shuts down with exit code 0.
+undeclares and flushes. `run_service` opens the Zenoh bus in the process's cell
+(BENCHTALK_CELL), holds a liveliness token under benchtalk/alive/<name> (benchtalk/<cell>/
+alive/<name> in a named cell), waits for SIGTERM/SIGINT and shuts down with exit code 0.
 """
 
 from __future__ import annotations
