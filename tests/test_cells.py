@@ -411,3 +411,19 @@ def test_the_front_end_says_a_reply_lost_with_its_service():
         header=replier.header(m.REPLY, 1), utterance=u.text, turn=u.turn, text="ok", kind="queued")))
     r = conv.say("pick up a green object")
     assert (r.kind, r.text, r.turn) == ("queued", "ok", 3)
+
+
+def test_stack_up_refuses_a_bad_cell_and_sees_a_running_router():
+    from deploy.stack import router_running
+
+    done = subprocess.run([sys.executable, "-m", "deploy.cli", "stack", "up", "--cell", "motion",
+                           "--out", "/tmp/cells-never"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 2 and "not a cell name: 'motion'" in done.stderr, done.stderr
+    router = Router().start()
+    try:
+        assert router_running(router.endpoint)
+    finally:
+        router.stop()
+    assert not router_running(router.endpoint)
+    assert not router_running("tcp/not-an-address")
