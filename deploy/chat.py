@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import queue
+import threading
 import sys
 import time
 from pathlib import Path
@@ -35,19 +36,67 @@ def reply_json(r: m.Reply) -> dict:
     }
 
 
+NEEDED = ("language", "reasoning")
+"""The services a text turn's reply comes through."""
+LATE_S = 30.0
+"""After a lost service is back, how long a reply to words it may have had is still waited for."""
+
+
 class Conversation:
     """Send utterances, get the reply to each (matched by turn); send scene edits, get the
-    sim's answer and the dialogue's reply (matched by the edit's id)."""
+    sim's answer and the dialogue's reply (matched by the edit's id).
 
-    def __init__(self, bus, live: bool, timeout: float = 300.0):
+    Live, it watches the liveliness of the services a reply needs (NEEDED). A turn said while
+    one is out of reach waits up to `patience` seconds for it to be back; a service lost while
+    it had the words (a partition, a host down) is waited for as long, then the reply for
+    `late` seconds more; no reply then is said plainly, a Reply of kind lost_contact ("I lost contact
+    with reasoning ..."), never a silent loss, and the words are not sent again (they may have
+    been acted on). lost_contact is this front end's own kind: a Reply made here, never
+    published (the reasoner's kinds are in shared/messages.py)."""
+
+    def __init__(self, bus, live: bool, timeout: float = 300.0, patience: float = 120.0,
+                 late: float = LATE_S):
         self.bus = bus
+        self.late = late
         self.live = live
         self.timeout = timeout
+        self.patience = patience
         self.replies: queue.Queue = queue.Queue()
         self.handle = bus.subscribe(m.REPLY, self.replies.put)
         self.turn = 0
         self.edits = 0
         self._edit_replies: dict[str, m.Reply] = {}
+        self._alive: set[str] = set()
+        self._lost: set[str] = set()
+        self._changed = threading.Condition()
+        self._watch = bus.watch_alive(self._on_alive) if live else None
+
+    def _on_alive(self, name: str, alive: bool) -> None:
+        with self._changed:
+            if alive:
+                self._alive.add(name)
+            else:
+                self._alive.discard(name)
+                if name in NEEDED:
+                    self._lost.add(name)
+            self._changed.notify_all()
+
+    def _missing(self) -> list[str]:
+        return [n for n in NEEDED if n not in self._alive]
+
+    def _wait_back(self, timeout: float) -> list[str]:
+        """Wait until every needed service is alive; what is still missing after `timeout`."""
+        with self._changed:
+            self._changed.wait_for(lambda: not self._missing(), timeout)
+            return self._missing()
+
+    def _lost_contact(self, text: str, turn: int, names: list[str], had_it: bool) -> m.Reply:
+        who = " and ".join(names)
+        said = (f"I lost contact with {who} while it had your words; it may not have heard "
+                f"them. Say it again." if had_it else
+                f"I lost contact with {who}; your words were not sent. Say it again later.")
+        return m.Reply(header=self.bus.header(m.REPLY, 0), utterance=text, turn=turn, text=said,
+                       kind="lost_contact")
 
     def send(self, text: str) -> tuple[int, int]:
         """Say a line without waiting for its reply: (its turn, its stamp)."""
@@ -102,11 +151,37 @@ class Conversation:
         return result, self._edit_replies.pop(edit_id)
 
     def say(self, text: str) -> m.Reply:
+        if self.live:
+            return self._say_live(text)
         turn, _ = self.send(text)
+        return self.reply_to(turn)
+
+    def _say_live(self, text: str) -> m.Reply:
+        missing = self._wait_back(self.patience)
+        if missing:
+            self.turn += 1
+            return self._lost_contact(text, self.turn, missing, had_it=False)
+        with self._changed:
+            self._lost.clear()
+        turn, _ = self.send(text)
+        deadline = time.monotonic() + self.timeout
+        while True:
+            try:
+                return self.reply_to(turn, timeout=min(1.0, max(deadline - time.monotonic(), 0)))
+            except TimeoutError:
+                pass
+            with self._changed:
+                lost = sorted(self._lost)
+            if lost:
+                break
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"no reply to {text!r}")
+        # A needed service went away while it had the words: wait for it, then for the reply.
+        missing = self._wait_back(self.patience)
         try:
-            return self.reply_to(turn)
+            return self.reply_to(turn, timeout=0.0 if missing else self.late)
         except TimeoutError:
-            raise TimeoutError(f"no reply to {text!r}") from None
+            return self._lost_contact(text, turn, missing or lost, had_it=True)
 
 
 def edit_json(line: str, result: m.SceneEditResult | None, reply: m.Reply | None,
@@ -152,7 +227,11 @@ def _chat(args) -> int:
     if args.connect:
         from shared.service import open_bus
 
-        bus = open_bus("chat", args.connect)
+        try:
+            bus = open_bus("chat", args.connect, cell=args.cell)
+        except ValueError as exc:  # not a cell name
+            print(f"benchtalk chat: {exc}", file=sys.stderr)
+            return 2
         from shared.bus import BusError  # noqa: F401  (open_bus raises it)
     else:
         from deploy.inproc import build
@@ -218,6 +297,9 @@ def register(sub) -> None:
     p.add_argument("--rapid-out", type=Path, default=None, help="write the RAPID module here on execute")
     p.add_argument("--connect", nargs="?", const=endpoint(), default=None,
                    help="talk to the running stack instead (router endpoint)")
+    p.add_argument("--cell", default=None,
+                   help="with --connect: the cell to talk to (default: $BENCHTALK_CELL, else the "
+                        "default cell)")
     p.add_argument("--person", type=_point, default=None, metavar="X,Y,Z",
                    help="where a person stands at the bench (metres), for '... from my side'")
     p.add_argument("--log-level", default="ERROR")

@@ -8,6 +8,13 @@ passwords for this run; `benchtalk stack compose --secure` prints deploy/compose
 the same stack with mutual TLS and access control.
 `benchtalk run NAME [ARGS...]` runs one service in the foreground.
 
+Cells: `benchtalk stack up --cell NAME --scene FILE` runs one cell's services (every key under
+benchtalk/NAME/, shared/messages.py) against a router that may serve other cells already:
+`--router` starts one, `--no-router` does not, and by default one is started unless something
+already listens on the endpoint. A named cell's state, logs, recording and other output are its
+own, in OUT/NAME/; the default cell's are in OUT/ as they always were. `--access --cells a,b` makes the router's rules and passwords for those cells; a
+cell joining that router takes its passwords with `--credentials FILE`.
+
 Services with state (reasoning, motion, sim) save it in OUT/state after every change; a
 service the supervisor restarts takes it back and goes on. `stack up` removes what a previous
 stack left there first, unless `--resume`.
@@ -27,7 +34,8 @@ from pathlib import Path
 
 import yaml
 
-from shared.bus import ACCESS_ENV, TLS_ENV, endpoint as default_endpoint
+from shared.bus import ACCESS_ENV, CELL_ENV, TLS_ENV, endpoint as default_endpoint
+from shared.messages import DEFAULT_CELL, check_cell
 from shared.scene import PAPER_SCENE
 
 log = logging.getLogger(__name__)
@@ -59,6 +67,14 @@ class ServiceSpec:
         values = {"state": str(Path(values["out"]) / "state"), **values}
         return [sys.executable, "-m", f"services.{self.name}", "--connect", values["endpoint"],
                 *(a.format(**values) for a in self.args)]
+
+
+def load_cells(path: Path = STACK_FILE) -> dict[str, str]:
+    """The plant's cells: name -> scene file (relative to the repository), in file order."""
+    data = yaml.safe_load(path.read_text())
+    cells = data.get("cells") or {DEFAULT_CELL: {"scene": str(PAPER_SCENE.relative_to(ROOT))}}
+    return {check_cell(name): str((spec or {}).get("scene") or PAPER_SCENE.relative_to(ROOT))
+            for name, spec in cells.items()}
 
 
 def load_stack(path: Path = STACK_FILE) -> list[ServiceSpec]:
@@ -100,6 +116,7 @@ class Supervisor:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         env = dict(self.env)
         env["BENCHTALK_ZENOH"] = self.values["endpoint"]
+        env[CELL_ENV] = self.values.get("cell", DEFAULT_CELL)
         if self.values.get("credentials"):
             env[ACCESS_ENV] = self.values["credentials"]
         env["PYTHONUNBUFFERED"] = "1"
@@ -167,9 +184,27 @@ class Supervisor:
 
 
 def _values(args) -> dict[str, str]:
+    cell = check_cell(getattr(args, "cell", None) or DEFAULT_CELL)
+    scene = args.scene or ROOT / load_cells().get(cell, str(PAPER_SCENE.relative_to(ROOT)))
     out = Path(args.out).resolve()
-    return {"endpoint": args.endpoint or default_endpoint(), "scene": str(Path(args.scene).resolve()),
-            "out": str(out), "record": str(out / "recording.mcap"), "state": str(out / "state")}
+    if cell != DEFAULT_CELL:
+        out = out / cell  # a named cell's state, logs, recording, RAPID and speech: its own
+    return {"endpoint": args.endpoint or default_endpoint(), "scene": str(Path(scene).resolve()),
+            "out": str(out), "record": str(out / "recording.mcap"), "state": str(out / "state"),
+            "logs": str(out / "logs"), "cell": cell}
+
+
+def router_running(endpoint: str, timeout: float = 1.0) -> bool:
+    """Whether something accepts TCP connections at a tcp/ or tls/ endpoint's address."""
+    import socket
+
+    _, _, address = endpoint.partition("/")
+    host, _, port = address.rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            return True
+    except (OSError, ValueError):
+        return False
 
 
 def fresh_state(folder: Path) -> list[Path]:
@@ -182,7 +217,12 @@ def fresh_state(folder: Path) -> list[Path]:
 
 
 def _up(args) -> int:
-    values = _values(args)
+    try:
+        values = _values(args)
+        cells = tuple(check_cell(c) for c in args.cells.split(",")) if args.cells else (values["cell"],)
+    except ValueError as exc:
+        print(f"benchtalk stack: {exc}", file=sys.stderr)
+        return 2
     specs = load_stack()
     if args.feed:  # a conveyor that delivers (services/feeder): checked before anything starts
         from services.feeder.config import FeedError, load_feed
@@ -193,26 +233,31 @@ def _up(args) -> int:
             print(f"benchtalk stack up: {exc}", file=sys.stderr)
             return 2
         specs.append(ServiceSpec("feeder", ("--feed", str(Path(args.feed).resolve()))))
+    start_router = args.router if args.router is not None else not router_running(values["endpoint"])
+    if not start_router:
+        specs = [s for s in specs if s.name != ROUTER]
     if args.only:
         wanted = {ROUTER, *args.only.split(",")}
-        unknown = wanted - {s.name for s in specs}
+        unknown = wanted - {s.name for s in specs} - {ROUTER}
         if unknown:
             print(f"unknown services: {', '.join(sorted(unknown))}; the stack has: "
                   f"{', '.join(s.name for s in specs)}", file=sys.stderr)
             return 2
         specs = [s for s in specs if s.name in wanted]
-    if args.access:
+    if args.credentials:
+        values.update(credentials=str(Path(args.credentials).resolve()))
+    elif args.access:
         from deploy.access import acl_text, users, write_credentials
 
         # Both made for this run: the passwords fresh, the rules from the keys as they are now.
         folder = Path(values["out"]) / "access"
-        credentials = write_credentials(folder / "credentials.txt", users())
-        (folder / "access.json5").write_text(acl_text())
+        credentials = write_credentials(folder / "credentials.txt", users(cells))
+        (folder / "access.json5").write_text(acl_text(cells))
         values.update(access=str(folder / "access.json5"), credentials=str(credentials))
     if not args.resume:
         for f in fresh_state(Path(values["state"])):
             log.info("state of a previous stack removed path=%s", f)
-    sup = Supervisor(specs, values, Path(values["out"]) / "logs")
+    sup = Supervisor(specs, values, Path(values["logs"]))
 
     def on_signal(signum, _frame) -> None:
         log.info("stopping signal=%s", signal.Signals(signum).name)
@@ -220,10 +265,12 @@ def _up(args) -> int:
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
-    print(f"benchtalk stack: router on {values['endpoint']}, output in {values['out']}")
+    router = "started" if start_router else "already running"
+    print(f"benchtalk stack: cell {values['cell']}, router on {values['endpoint']} ({router}), "
+          f"output in {values['out']}")
     for spec in specs:
         print(f"  {spec.name:<10} {' '.join(spec.argv(values)[1:])}")
-    if args.access:
+    if values.get("credentials"):
         print(f"access control on; other sessions: export {ACCESS_ENV}={values['credentials']}")
     sys.stdout.flush()
     return sup.run()
@@ -241,20 +288,31 @@ HEALTHCHECK = {"interval": "5s", "timeout": "10s", "retries": 3, "start_period":
 """How often the engine asks deploy/health.py whether a service holds its liveliness token."""
 
 
-def compose_text(specs: list[ServiceSpec] | None = None, secure: bool = False) -> str:
+def compose_text(specs: list[ServiceSpec] | None = None, secure: bool = False,
+                 cells: dict[str, str] | None = None) -> str:
     """compose.yaml; with `secure`, deploy/compose.secure.yaml: mutual TLS, identity by
     certificate, access control, certificates from ${BENCHTALK_SECRETS:-deploy/secrets}/tls.
 
     Every service is a container of benchtalk:latest on the project's network, restarted by
     the engine when it exits (unless stopped), healthy while it holds its liveliness token,
     logging to the engine (`docker-compose logs`); the router and the viewer's ports are
-    published on the host's 127.0.0.1 only."""
+    published on the host's 127.0.0.1 only. One router; each cell of `cells` (deploy/stack.yaml)
+    its own unit of the services, named <service>-<cell> outside the default cell, with its
+    output in /data/<cell> and its state in /data/state/<cell>; only the default cell's
+    ports are published."""
     specs = specs or load_stack()
+    cells = cells or load_cells()
     endpoint = SECURE_COMPOSE_ENDPOINT if secure else COMPOSE_ENDPOINT
-    values = {"endpoint": endpoint, "scene": "/app/shared/scenes/paper.yaml", "out": DATA,
-              "record": f"{DATA}/recording.mcap", "state": STATE}
+    if secure and set(cells) != {DEFAULT_CELL}:
+        raise ValueError("the secure compose file's access control (deploy/access.json5) is the "
+                         "default cell's only")
     services = {}
-    for spec in specs:
+    units = [(spec, cell) for cell in cells for spec in specs if spec.name != ROUTER or cell == next(iter(cells))]
+    for spec, cell in units:
+        named = cell != DEFAULT_CELL
+        out = f"{DATA}/{cell}" if named else DATA
+        values = {"endpoint": endpoint, "scene": f"/app/{cells[cell]}", "out": out,
+                  "record": f"{out}/recording.mcap", "state": f"{STATE}/{cell}" if named else STATE}
         argv = ["python" if a == sys.executable else a for a in spec.argv(values)]
         argv += list(spec.container_args)
         if spec.name == ROUTER:
@@ -265,12 +323,13 @@ def compose_text(specs: list[ServiceSpec] | None = None, secure: bool = False) -
         entry = {
             "image": "benchtalk:latest",
             "command": argv,
-            "environment": {"BENCHTALK_ZENOH": endpoint, "MUJOCO_GL": "egl"},
+            "environment": {"BENCHTALK_ZENOH": endpoint, "MUJOCO_GL": "egl",
+                            **({CELL_ENV: cell} if named and spec.name != ROUTER else {})},
             "restart": "unless-stopped",
             "healthcheck": {"test": ["CMD", "python", "-m", "deploy.health", spec.name],
                             **HEALTHCHECK},
         }
-        if spec.ports:
+        if spec.ports and not named:
             entry["ports"] = [f"127.0.0.1:${{{PORT_ENV}{p}:-{p}}}:{p}" for p in spec.ports]
         if secure:
             entry["environment"][TLS_ENV] = f"{SECRETS_MOUNT}/tls"
@@ -287,7 +346,7 @@ def compose_text(specs: list[ServiceSpec] | None = None, secure: bool = False) -
         if secure:
             secrets = f"${{BENCHTALK_SECRETS:-./secrets}}:{SECRETS_MOUNT}:ro"
             entry.setdefault("volumes", []).append(secrets)
-        services[spec.name] = entry
+        services[f"{spec.name}-{cell}" if named and spec.name != ROUTER else spec.name] = entry
     # version 3.8: Debian 12's docker-compose (1.29) validates it offline, Compose v2 reads it too.
     doc = {"version": "3.8", "services": services, "volumes": {v: {} for v in VOLUMES}}
     header = ("# Generated from deploy/stack.yaml by `benchtalk stack compose > compose.yaml`;\n"
@@ -323,7 +382,8 @@ def register(sub) -> None:
     p = sub.add_parser("stack", help="bring the whole stack up, supervised; or print compose.yaml")
     s = p.add_subparsers(dest="stack_command", metavar="ACTION", required=True)
     up = s.add_parser("up", help="start the router and every service; Ctrl-C stops them all")
-    up.add_argument("--scene", default=str(PAPER_SCENE))
+    up.add_argument("--scene", default=None,
+                    help="the cell's scene (default: the cell's in deploy/stack.yaml, else the paper's)")
     up.add_argument("--out", default="benchtalk-out", help="folder for the recording and logs")
     up.add_argument("--endpoint", default=None, help=f"router endpoint (default {default_endpoint()})")
     up.add_argument("--only", default=None, help="comma-separated subset of services")
@@ -333,6 +393,18 @@ def register(sub) -> None:
     up.add_argument("--log-level", default="INFO")
     up.add_argument("--access", action="store_true",
                     help="access control (deploy/access.py) with fresh passwords in OUT/access")
+    up.add_argument("--cell", default=None,
+                    help="the cell these services form (keys benchtalk/CELL/...; default: the "
+                         "default cell, keys benchtalk/...)")
+    up.add_argument("--router", dest="router", action="store_true", default=None,
+                    help="start the router (default: unless one already listens on the endpoint)")
+    up.add_argument("--no-router", dest="router", action="store_false",
+                    help="do not start a router: join the one on the endpoint")
+    up.add_argument("--cells", default=None,
+                    help="with --access: comma-separated cells the router's rules and passwords "
+                         "cover (default: this cell)")
+    up.add_argument("--credentials", default=None, metavar="FILE",
+                    help="the password file of a router running under access control (join it)")
     up.add_argument("--resume", action="store_true",
                     help="take back the state a previous stack left in OUT/state (the dialogue, "
                          "the queue, the cell) instead of starting afresh")
