@@ -22,6 +22,7 @@ SUBCOMMANDS = (
     "services.spatial.cli",
     "services.language.cli",
     "services.sim.cli",
+    "deploy.perceive",
     "services.motion.cli",
     "deploy.chat",
     "deploy.asr_cli",

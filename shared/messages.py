@@ -727,3 +727,50 @@ def json_schema(cls: type) -> dict:
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["title"] = schema_name(cls)
     return schema
+
+
+# ============================================================================================
+# The RGB-D camera and perception (issue 20). One block, kept at the end of the module.
+
+class CameraInfo(msgspec.Struct, frozen=True, kw_only=True):
+    """A pinhole camera (shared/camera.py): image size (pixels), focal lengths and principal
+    point (pixels; u right, v down), and its pose in the robot base frame: `position` the
+    optical centre (metres), `rotation` optical frame (x right, y down, z along the view) ->
+    base frame, row-major 3x3."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    position: tuple[float, float, float]
+    rotation: tuple[float, ...]
+
+
+class RgbdImage(Message, frozen=True, kw_only=True):
+    """One frame of the cell's RGB-D camera. rgb: height*width*3 bytes, rows top first (sRGB);
+    depth: height*width little-endian float32, metres along the optical axis, 0 where nothing
+    was hit (base64 in JSON). The header's stamp is the sim time the frame shows."""
+
+    info: CameraInfo
+    rgb: bytes = b""
+    depth: bytes = b""
+    error: str = ""
+    """Why no frame was made (no renderer); rgb and depth are then empty."""
+
+
+class RgbdRequest(Message, frozen=True, kw_only=True):
+    """Ask the sim for a frame of its RGB-D camera now."""
+
+
+CAMERA_RGBD = Topic(_k("sim", "rgbd"), RgbdImage)
+SCENE_TRUTH = Topic(_k("sim", "truth"), SceneState)
+"""With perception on (stack --perceive), the sim's physical truth goes here, for measuring
+only, and SCENE carries the perceived scene (published by `perception`)."""
+RGBD_GET = Service(_k("sim", "rgbd_get"), RgbdRequest, RgbdImage)
+PERCEPTION_GET = Service(_k("perception", "scene_get"), SceneRequest, SceneState)
+"""The perceived scene now (whatever SCENE carries)."""
+
+TOPICS = TOPICS + (CAMERA_RGBD, SCENE_TRUTH)
+SERVICES = SERVICES + (RGBD_GET, PERCEPTION_GET)

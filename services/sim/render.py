@@ -93,6 +93,12 @@ class CellRenderer:
 
     def render(self, data, camera: str = "overview", width: int = 640, height: int = 480) -> np.ndarray:
         """An (height, width, 3) uint8 image of `data` seen from `camera`."""
+        return self.render_rgbd(data, camera, width, height, depth=False)[0]
+
+    def render_rgbd(self, data, camera: str = "overview", width: int = 640, height: int = 480,
+                    depth: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+        """The colour image and (depth=True) the depth along the camera's axis, metres (float32,
+        0 where nothing was hit), both rows top first."""
         mujoco = self._mj
         if self._context is None:
             raise RenderError("the renderer is closed")
@@ -108,8 +114,17 @@ class CellRenderer:
         viewport = mujoco.MjrRect(0, 0, width, height)
         mujoco.mjr_render(viewport, self._scene, self._context)
         rgb = np.empty((height, width, 3), dtype=np.uint8)
-        mujoco.mjr_readPixels(rgb, None, viewport, self._context)
-        return np.flipud(rgb).copy()
+        buffer = np.empty((height, width), dtype=np.float32) if depth else None
+        mujoco.mjr_readPixels(rgb, buffer, viewport, self._context)
+        if buffer is None:
+            return np.flipud(rgb).copy(), None
+        # The depth buffer holds a nonlinear value in [0, 1]; this undoes MuJoCo's projection.
+        extent = float(self.model.stat.extent)
+        near = float(self.model.vis.map.znear) * extent
+        far = float(self.model.vis.map.zfar) * extent
+        metres = near / (1.0 - buffer.astype(np.float64) * (1.0 - near / far))
+        metres[buffer >= 1.0] = 0.0
+        return np.flipud(rgb).copy(), np.flipud(metres).astype(np.float32)
 
     def close(self) -> None:
         if self._context is not None:
