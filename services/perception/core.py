@@ -72,8 +72,13 @@ class PerceptionParams:
     """Surface pixels darker than this (CIELAB L*) are conveyor band."""
     fixture_thickness: float = 0.04
     """The bench's and conveyors' thickness, metres (not seen from above)."""
-    cylinder_fill: float = 0.89
-    """A top filling less of its smallest rectangle than this is round (square 1, disc 0.785)."""
+    cube_reach: float = 1.855
+    """... and a top reaching less far into its rectangle's corners than this is round too
+    (tuning scenes: cylinders at most 1.78, cubes at least 1.93; the middle)."""
+    cylinder_fill: float = 0.927
+    """A top filling less of its smallest rectangle than this is round (square 1, disc 0.785;
+    pixel centres of small tops fill more: on the tuning scenes, seeds 0..9, cylinders of 2 to
+    4.5 cm filled at most 0.908, cubes at least 0.946; this is the middle)."""
     color_radius: float = 25.0
     """The farthest a colour may be from its word's appearance (CIELAB delta E) to be named."""
     arm_radius: float = 0.07
@@ -157,9 +162,12 @@ class Rect:
     width: float
     yaw: float
     fill: float
-    """The points' convex hull area over the rectangle's area."""
+    """The points' convex hull area over their smallest rectangle's area (before padding)."""
     area: float
     """The convex hull's area, square metres."""
+    reach: float = 2.0
+    """How far into its rectangle's corners the outline reaches: the largest |u|/a + |v|/b of
+    its points (half extents a, b): 2 for a rectangle, sqrt(2) for an ellipse."""
 
 
 def min_rect(xy: np.ndarray, pad: float = 0.0) -> Rect | None:
@@ -186,13 +194,21 @@ def min_rect(xy: np.ndarray, pad: float = 0.0) -> Rect | None:
     centre = np.array([[c, -s], [s, c]]) @ mid
     ext = hi - lo + 2 * pad
     hull_area = float(hull.volume)
-    grown = hull_area + pad * 2 * float(np.sum(hi - lo)) + 4 * pad * pad
-    fill = grown / float(np.prod(ext)) if np.prod(ext) > 0 else 0.0
+    raw = float(np.prod(hi - lo))
+    fill = hull_area / raw if raw > 0 else 0.0  # of the pixel centres' own hull: padding blurs it
+    half = np.maximum((hi - lo) / 2, 1e-9)
+    local = np.stack([u[k], v[k]], axis=1) - mid
+    reach = float(np.max(np.abs(local[:, 0]) / half[0] + np.abs(local[:, 1]) / half[1]))
     # a rectangle's yaw, folded into [-pi/4, pi/4), its extents swapped to match
     yaw = (a + math.pi / 4) % (math.pi / 2) - math.pi / 4
     if round((yaw - a) / (math.pi / 2)) % 2:
         ext = ext[::-1]
-    return Rect(float(centre[0]), float(centre[1]), float(ext[0]), float(ext[1]), yaw, fill, hull_area)
+    return Rect(float(centre[0]), float(centre[1]), float(ext[0]), float(ext[1]), yaw, fill, hull_area, reach)
+
+
+def _shape(r: Rect, params: "PerceptionParams") -> str:
+    """Cubic when the top fills its rectangle and reaches into its corners, else cylindrical."""
+    return "cubic" if r.fill >= params.cylinder_fill and r.reach >= params.cube_reach else "cylindrical"
 
 
 def _box_yaw(yaw: float) -> float:
@@ -380,7 +396,7 @@ def detect(frame: Frame, namer: ColorNamer, params: PerceptionParams = Perceptio
         for row in rows:
             for hr, top_h, bottom in sorted(row, key=lambda e: -e[0].cy):
                 number += 1
-                shape = "cubic" if hr.fill >= params.cylinder_fill else "cylindrical"
+                shape = _shape(hr, params)
                 objects.append(SceneObject(
                     id=f"H{number}", type="hole", position=(hr.cx, hr.cy, (top_h + bottom) / 2),
                     size=(hr.length, hr.width, top_h - bottom),
@@ -396,7 +412,7 @@ def detect(frame: Frame, namer: ColorNamer, params: PerceptionParams = Perceptio
                 floor = top < top_h + params.min_height  # the hole's own floor, nothing in it
         if floor:
             continue
-        shape = "cubic" if r.fill >= params.cylinder_fill else "cylindrical"
+        shape = _shape(r, params)
         hz = top - support
         objects.append(SceneObject(
             id=f"#{i}", type="manufacturing", position=(r.cx, r.cy, support + hz / 2),
