@@ -149,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
         scene = load_scene(args.scene or PAPER_SCENE)
     except SceneError as exc:
         return _fail(f"the scene does not load:\n{exc}")
-    frame, objects, truth, t_render, t_detect = perceive(scene, scene_words(scene))
+    frame, objects, truth, t_render, t_detect = perceive(scene)
     if args.png:
         from services.sim.render import png
 
@@ -184,7 +184,7 @@ def run_suite(which: str) -> int:
     rows = []
     t_r, t_d = [], []
     for scene in suite(which):
-        _, objects, truth, tr, td = perceive(scene, scene_words(scene))
+        _, objects, truth, tr, td = perceive(scene)
         r = report(scene, objects, truth)
         rows.append(r)
         t_r.append(tr)

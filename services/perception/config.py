@@ -8,6 +8,11 @@ from shared.colors import COLORS
 from services.perception.core import ColorNamer, PerceptionParams
 
 
+CELL_COLORS: tuple[str, ...] = ("red", "green", "blue", "yellow", "orange", "white", "black", "grey")
+"""The colours the cell's parts and fixtures come in (shared/scene.py's random and tray scenes
+and the paper's cell use no others)."""
+
+
 class ConfigError(ValueError):
     pass
 
@@ -20,10 +25,12 @@ class PerceptionConfig:
     """A top face of sRGB colour c looks clip(gain * c + offset) under the cell's lights: the
     camera's colour calibration, measured once on the tuning scenes (seeds 0..3: mean colour
     of the tops of each colour word against the table), never on the scenes reported."""
-    rate_hz: float = 2.0
-    """Frames asked of the sim per wall-clock second when it does not stream."""
-    words: tuple[str, ...] = ()
-    """Colour words to name with; empty: every word of shared/colors.py's table."""
+    resend_s: float = 1.0
+    """Wall-clock period of re-sending the last perceived SceneState unchanged."""
+    words: tuple[str, ...] = CELL_COLORS
+    """Colour words to name with (each in shared/colors.py's table): the cell's vocabulary of
+    part and fixture colours. With the whole table, white and silver look alike under the
+    cell's lights (both saturate): one white part of 503 was named silver."""
 
     def namer(self, words=None) -> ColorNamer:
         return ColorNamer.build(words or self.words or tuple(COLORS), self.light_gain,
@@ -33,8 +40,8 @@ class PerceptionConfig:
         problems = []
         if not 0.1 <= self.light_gain <= 10:
             problems.append(f"light_gain {self.light_gain} outside 0.1 .. 10")
-        if self.rate_hz < 0:
-            problems.append("rate_hz must not be negative")
+        if self.resend_s <= 0:
+            problems.append("resend_s must be positive")
         unknown = [w for w in self.words if w not in COLORS]
         if unknown:
             problems.append(f"colour words not in shared/colors.py: {', '.join(unknown)}")

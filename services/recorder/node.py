@@ -5,7 +5,7 @@ import threading
 from pathlib import Path
 
 from shared.bus import Bus
-from shared.messages import ALL_KEYS, type_for_key
+from shared.messages import ALL_KEYS, UNRECORDED, type_for_key
 from shared.recording import McapSink, RecordingError
 
 log = logging.getLogger(__name__)
@@ -28,8 +28,10 @@ def next_free(path: Path) -> Path:
 
 
 class RecorderNode:
-    def __init__(self, bus: Bus, out: Path, metadata: dict[str, str] | None = None):
+    def __init__(self, bus: Bus, out: Path, metadata: dict[str, str] | None = None,
+                 images: bool = False):
         self.bus = bus
+        self.skip = () if images else UNRECORDED
         self.out = next_free(Path(out))
         self.out.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.out, "wb")
@@ -42,6 +44,8 @@ class RecorderNode:
         log.info("recording out=%s", self.out)
 
     def on_frame(self, key: str, schema: str, payload: bytes) -> None:
+        if key in self.skip:
+            return
         cls = type_for_key(key)
         if cls is None:
             if not key.startswith("benchtalk/alive/"):

@@ -17,6 +17,12 @@ def main(argv=None) -> int:
                         help="JointState messages per simulated second while executing")
     parser.add_argument("--state", type=Path, default=None,
                         help="folder for the state that survives a restart (default: none kept)")
+    parser.add_argument("--camera", type=float, default=None, metavar="HZ",
+                        help="stream the cell's RGB-D camera at HZ frames per wall-clock second "
+                             "(0: only on request and after each step)")
+    parser.add_argument("--perceive", action="store_true",
+                        help="perception makes the scene: the sim's own goes to the truth key "
+                             "(implies --camera 1 unless given)")
     add_bus_args(parser)
     args = parser.parse_args(argv)
     setup_logging(args.log_level)
@@ -25,9 +31,13 @@ def main(argv=None) -> int:
 
     try:
         load_scene(args.scene)
+        from shared.camera import CameraSpec
+
+        rate = args.camera if args.camera is not None else (1.0 if args.perceive else None)
+        camera = CameraSpec(rate_hz=rate) if rate is not None else None
         config = SimConfig(scene=args.scene, realtime=args.realtime, timestep=args.timestep,
-                           joint_rate_hz=args.joint_rate).check()
-    except (ConfigError, SceneError) as exc:
+                           joint_rate_hz=args.joint_rate, camera=camera, perceive=args.perceive).check()
+    except (ConfigError, SceneError, ValueError) as exc:
         parser.error(str(exc))
 
     def build(bus):

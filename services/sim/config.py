@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from shared.camera import CameraSpec
 from shared.scene import PAPER_SCENE
 
 
@@ -39,6 +40,12 @@ class SimConfig:
     """Most points accepted in one trajectory."""
     realtime: bool = False
     """Pace physics to the wall clock (else as fast as it runs)."""
+    camera: CameraSpec | None = None
+    """The cell's RGB-D camera (shared/camera.py); None: no camera frames."""
+    perceive: bool = False
+    """Perception makes the scene: the sim's own scene (the physical truth) goes to SCENE_TRUTH
+    and TRUTH_GET instead of SCENE and SCENE_GET, and object names it does not know in a
+    trajectory (perception's ids) mean whatever the fingers hold."""
 
     def check(self) -> "SimConfig":
         problems = []
@@ -56,6 +63,13 @@ class SimConfig:
                      "release_tolerance", "settle_s"):
             if getattr(self, name) < 0:
                 problems.append(f"{name} must not be negative")
+        if self.camera is not None:
+            try:
+                self.camera.check()
+            except ValueError as exc:
+                problems.append(f"camera: {exc}")
+        if self.perceive and self.camera is None:
+            problems.append("perceive needs the camera")
         if problems:
             raise ConfigError("; ".join(problems))
         return self

@@ -14,7 +14,11 @@ import time
 
 from shared.bus import Bus, Handle
 from shared.messages import (
+    CAMERA_RGBD,
     JOINTS,
+    RGBD_GET,
+    SIM_EVENT,
+    TRUTH_GET,
     RENDER,
     SCENE,
     SCENE_GET,
@@ -22,11 +26,14 @@ from shared.messages import (
     CameraImage,
     JointTrajectory,
     RenderRequest,
+    RgbdImage,
+    RgbdRequest,
     SceneRequest,
     SceneState,
 )
 from shared.scene import load_scene
 from shared.state import StateFile
+from services.sim import camera
 from services.sim.cell import build_cell
 from services.sim.config import SimConfig
 from services.sim.core import Output, SimCore, SimMemory
@@ -43,6 +50,8 @@ class SimNode:
         self.config = config.check()
         scene = load_scene(config.scene)
         self.cell = build_cell(scene, density=config.density, timestep=config.timestep)
+        if config.camera is not None:
+            self.cell = camera.with_camera(self.cell, config.camera)
         for note in self.cell.notes:
             log.warning("cell note=%s", note)
         self.core = SimCore(self.cell, self.config, bus.stamper)
@@ -73,11 +82,17 @@ class SimNode:
     def activate(self) -> None:
         self._handles.append(self.bus.subscribe(TRAJECTORY, self.on_trajectory))
         self._handles.append(self.bus.serve(RENDER, self.on_render))
-        self._handles.append(self.bus.serve(SCENE_GET, self.on_scene_get))
+        self._handles.append(self.bus.serve(TRUTH_GET if self.config.perceive else SCENE_GET,
+                                            self.on_scene_get))
+        if self.config.camera is not None:
+            self._handles.append(self.bus.serve(RGBD_GET, self.on_rgbd))
         self._publish(self.core.start_outputs())
+        self._frame()
         if self._soon is not None:
             self._resender = threading.Thread(target=self._resend_loop, name="sim-resend", daemon=True)
             self._resender.start()
+            if self.config.camera is not None and self.config.camera.rate_hz > 0:
+                threading.Thread(target=self._camera_loop, name="sim-camera", daemon=True).start()
 
     def close(self) -> None:
         self._stop.set()
@@ -95,6 +110,8 @@ class SimNode:
     # -- handlers (dispatcher thread) -------------------------------------------------------
 
     def on_trajectory(self, traj: JointTrajectory) -> None:
+        if self.config.perceive:
+            traj = camera.physical(traj, {f.id for f in self.cell.free})
         log.info("trajectory command=%s step=%d label=%s points=%d gripper=%s", traj.command_id,
                  traj.step, traj.label, len(traj.times), traj.gripper)
         self._emit(self.core.submit(traj))
@@ -122,7 +139,29 @@ class SimNode:
             return CameraImage(**image, png=b"", error=str(exc))
         return CameraImage(**image, png=png(rgb))
 
+    def on_rgbd(self, _request: RgbdRequest) -> RgbdImage:
+        return self._rgbd()
+
     # -- internals --------------------------------------------------------------------------
+
+    def _rgbd(self) -> RgbdImage:
+        spec = self.config.camera
+        header = self.bus.header(CAMERA_RGBD, self.core.joint_state.header.stamp_ns)
+        renderer = self._get_renderer()
+        if renderer is None:
+            return RgbdImage(header=header, info=camera.info(spec), error=f"no renderer: {self._render_error}")
+        rgb, depth = camera.render(renderer, self.core.data, spec)
+        return camera.message(header, spec, rgb, depth)
+
+    def _frame(self) -> None:
+        """A camera frame on the bus now (dispatcher thread)."""
+        if self.config.camera is not None and not self._stop.is_set():
+            self.bus.publish(CAMERA_RGBD, self._rgbd())
+
+    def _camera_loop(self) -> None:
+        period = 1.0 / self.config.camera.rate_hz
+        while not self._stop.wait(period):
+            self._soon(lambda: None if self.core.busy else self._frame())
 
     def _tick(self) -> None:
         if self._stop.is_set():
@@ -150,8 +189,12 @@ class SimNode:
         self._publish(outputs)
 
     def _publish(self, outputs: list[Output]) -> None:
+        stepped = False
         for topic, msg in outputs:
-            self.bus.publish(topic, msg)
+            self.bus.publish(camera.truth_topic(topic, self.config.perceive), msg)
+            stepped |= topic is SIM_EVENT
+        if stepped:  # a step ended: the camera shows where it left things
+            self._frame()
 
     def _resend_loop(self) -> None:
         while not self._stop.wait(self.config.resend_s):
