@@ -89,7 +89,11 @@ def _chat(args) -> int:
         from deploy.inproc import build
 
         try:
-            stack = build(args.scene, sim=not args.no_sim, rapid_out=args.rapid_out, person=args.person)
+            if args.perceive and args.no_sim:
+                print("benchtalk chat: --perceive needs the sim (its camera)", file=sys.stderr)
+                return 2
+            stack = build(args.scene, sim=not args.no_sim, rapid_out=args.rapid_out, person=args.person,
+                          perceive=args.perceive)
         except SceneError as exc:
             for problem in exc.problems:
                 print(problem, file=sys.stderr)
@@ -145,5 +149,7 @@ def register(sub) -> None:
                    help="talk to the running stack instead (router endpoint)")
     p.add_argument("--person", type=_point, default=None, metavar="X,Y,Z",
                    help="where a person stands at the bench (metres), for '... from my side'")
+    p.add_argument("--perceive", action="store_true",
+                   help="the scene is what the cell's camera sees (perception), not the file's")
     p.add_argument("--log-level", default="ERROR")
     p.set_defaults(func=_chat)

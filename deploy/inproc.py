@@ -15,6 +15,8 @@ from shared.scene import PAPER_SCENE, load_scene
 
 SERVICES = ("sim", "spatial", "language", "motion", "reasoning")
 """Activation order: the sim publishes the scene first; the reasoner asks last."""
+PERCEIVED = ("perception", "sim", "spatial", "language", "motion", "reasoning")
+"""With perception: it listens before the sim sends its first frame."""
 
 
 @dataclass
@@ -33,26 +35,60 @@ def build(scene_path: str | Path = PAPER_SCENE, *, sim: bool = True, rapid_out: 
           services: tuple[str, ...] = SERVICES, client: str = "chat",
           hub: MemoryHub | None = None,
           person: tuple[float, float, float] | None = None,
-          state: Path | None = None) -> InProcessStack:
+          state: Path | None = None, perceive: bool = False) -> InProcessStack:
     """Build and activate the nodes (on `hub`, if given: subscribe to it first to see what
     the nodes publish as they start). With `state`, the nodes that have state keep it in that
     folder, as the stack's processes do, and take back what is there. Raises SceneError on a
-    bad scene."""
+    bad scene. perceive: the scene every service uses is the camera's (services from
+    PERCEIVED; none of them reads the scene file but the sim)."""
     scene_path = Path(scene_path)
     scene = load_scene(scene_path)
     initial = m.SceneState(header=m.Header(stamp_ns=0, seq=0, source="scene"), scene=scene.name,
                            objects=scene.objects)
     hub = hub or MemoryHub()
     stack = InProcessStack(hub)
+    if perceive:
+        services = PERCEIVED if services == SERVICES else services
     for name in services:
         if name == "sim" and not sim:
             continue
         bus = MemoryBus(name, hub)
-        node = node_for(name, bus, scene_path, scene, initial, sim, rapid_out, person, state)
+        if perceive:
+            node = perceived_node_for(name, bus, scene_path, rapid_out, person, state)
+        else:
+            node = node_for(name, bus, scene_path, scene, initial, sim, rapid_out, person, state)
         node.activate()
         stack.nodes[name] = node
     stack.client = MemoryBus(client, hub)
     return stack
+
+
+def perceived_node_for(name, bus, scene_path, rapid_out=None, person=None, state=None):
+    """One service's node when perception makes the scene: only the sim builds the cell from
+    the file (with its camera); the others start with no scene and take perception's."""
+    if name == "perception":
+        from services.perception.config import PerceptionConfig
+        from services.perception.node import PerceptionNode
+
+        node = PerceptionNode(bus, PerceptionConfig())
+        # in one process a handler runs on the caller's thread and the GL context is current
+        # on one thread: the sim's first frame (sent when it starts) is the first look
+        node._first_look = lambda: None
+        return node
+    if name == "sim":
+        from shared.camera import CameraSpec
+        from services.sim.config import SimConfig
+        from services.sim.node import SimNode
+
+        return SimNode(bus, SimConfig(scene=scene_path, camera=CameraSpec(rate_hz=0), perceive=True),
+                       state_dir=state)
+    if name == "language":
+        from services.language.config import LanguageConfig
+        from services.language.node import LanguageNode
+        from services.language.startup import build_core
+
+        return LanguageNode(bus, build_core(LanguageConfig(scene=None)))
+    return node_for(name, bus, None, None, None, True, rapid_out, person, state)
 
 
 def node_for(name, bus, scene_path, scene, initial, sim=True, rapid_out=None, person=None, state=None):

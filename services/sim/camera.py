@@ -50,18 +50,6 @@ def message(header: Header, spec: CameraSpec, rgb: np.ndarray, depth: np.ndarray
                      depth=np.ascontiguousarray(depth, "<f4").tobytes())
 
 
-def physical(traj, known: set[str]):
-    """A trajectory as the physics can take it when perception names the objects: a name the
-    cell does not know (perception's id) is dropped, so a close holds whatever is between the
-    fingers and an open lets go of what is held (the release is still checked against
-    `expect`)."""
-    if traj.object is None or traj.object in known:
-        return traj
-    import msgspec
-
-    return msgspec.structs.replace(traj, object=None)
-
-
 def truth_topic(topic, perceive: bool):
     """Where a sim output goes: with perception on, the sim's SceneState is the truth."""
     from shared.messages import SCENE, SCENE_TRUTH

@@ -176,6 +176,8 @@ class SimCore:
             self._step()
 
         self.holding: str | None = None
+        self.foreign_names = False
+        """Object names in trajectories may be another's (perception's ids): see _execute."""
         self._base_ns = 0
         self._base_steps = self.steps
         self._last_ns = 0
@@ -297,7 +299,7 @@ class SimCore:
                         f"{name} = {value:.4f} rad at point {i} is outside its limits "
                         f"{_LOWER[j]:.4f} .. {_UPPER[j]:.4f}"
                     )
-        if traj.object is not None and traj.object not in self.objects:
+        if traj.object is not None and traj.object not in self.objects and not self.foreign_names:
             raise TrajectoryError(f"unknown object {traj.object!r}: not a manufacturing object of this cell")
         if traj.opening is not None:
             if not math.isfinite(traj.opening) or not 0.0 <= traj.opening <= robot.GRIPPER_OPENING[1] + 1e-9:
@@ -388,19 +390,26 @@ class SimCore:
             detail = "no duration given: moved at the speed limits"
         elif plan.slowed > 1.0 + 1e-9:
             detail = f"slowed to the speed limits (x{plan.slowed:.2f})"
+        # With foreign names (perception's ids), a name the cell does not know is whatever the
+        # fingers close on or hold.
+        named = traj.object if traj.object in self.objects else None
         if traj.gripper == "close":
             self.data.ctrl[self._finger_u] = 0.0
             yield from self._wait_fingers()
-            if traj.object is not None:
-                if not self._gripped(traj.object):
-                    yield self._finish(traj, False, f"the gripper closed on nothing: {traj.object} "
+            if named is not None:
+                if not self._gripped(named):
+                    yield self._finish(traj, False, f"the gripper closed on nothing: {named} "
                                                     f"is not between the fingers")
                     return
-                self.holding = traj.object
+                self.holding = named
             else:
                 self.holding = next((o for o in self.objects if self._gripped(o)), None)
+                if self.holding is None and traj.object is not None:
+                    yield self._finish(traj, False, f"the gripper closed on nothing: no object "
+                                                    f"is between the fingers ({traj.object} expected)")
+                    return
         elif traj.gripper == "open":
-            released = traj.object or self.holding
+            released = named or self.holding
             self.data.ctrl[self._finger_u] = self._travel(traj.opening)
             yield from self._wait_fingers()
             self.holding = None

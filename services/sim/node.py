@@ -55,6 +55,7 @@ class SimNode:
         for note in self.cell.notes:
             log.warning("cell note=%s", note)
         self.core = SimCore(self.cell, self.config, bus.stamper)
+        self.core.foreign_names = self.config.perceive
         log.info("cell built scene=%s bodies=%d geoms=%d objects=%d", scene.name,
                  self.core.model.nbody, self.core.model.ngeom, len(self.cell.free))
         self._soon = getattr(bus, "call_soon", None)
@@ -110,8 +111,6 @@ class SimNode:
     # -- handlers (dispatcher thread) -------------------------------------------------------
 
     def on_trajectory(self, traj: JointTrajectory) -> None:
-        if self.config.perceive:
-            traj = camera.physical(traj, {f.id for f in self.cell.free})
         log.info("trajectory command=%s step=%d label=%s points=%d gripper=%s", traj.command_id,
                  traj.step, traj.label, len(traj.times), traj.gripper)
         self._emit(self.core.submit(traj))
