@@ -237,8 +237,30 @@ class Detection:
     objects: tuple[SceneObject, ...]
     surface_z: float
     arm_xy: tuple[float, float] | None = None
+    hidden: frozenset[str] = frozenset()
+    """Ids of parts seen only in part: something far nearer the camera than their top (the arm)
+    borders it, so its pose is not to be trusted (the tracker keeps the last one)."""
     labels: np.ndarray | None = field(default=None, repr=False)
     """(h, w) int: 0 background, k the k-th object's top pixels (the viewer draws them)."""
+    depth: np.ndarray | None = field(default=None, repr=False)
+    info: CameraInfo | None = None
+
+    def occluded(self, point, margin: float = 0.03) -> bool:
+        """Whether the frame cannot show `point` (metres): it is out of the image, or the pixel
+        it falls on sees something more than `margin` nearer the camera (the arm over it)."""
+        if self.depth is None or self.info is None:
+            return False
+        i = self.info
+        rot = np.array(i.rotation, float).reshape(3, 3)
+        optical = (np.asarray(point, float) - np.array(i.position)) @ rot
+        if optical[2] <= 0:
+            return True
+        u = int(optical[0] / optical[2] * i.fx + i.cx)
+        v = int(optical[1] / optical[2] * i.fy + i.cy)
+        if not (0 <= u < i.width and 0 <= v < i.height):
+            return True
+        d = float(self.depth[v, u])
+        return 0 < d < optical[2] - margin
 
 
 def _pixel_pad(info: CameraInfo, points: np.ndarray) -> float:
@@ -258,9 +280,12 @@ def _surface_height(z: np.ndarray, band: float) -> float:
 
 
 def detect(frame: Frame, namer: ColorNamer, params: PerceptionParams = PerceptionParams(),
-           arm: tuple[float, float, float] | None = None) -> Detection:
+           arm: tuple[float, float, float] | None = None,
+           known_holes: tuple[SceneObject, ...] = ()) -> Detection:
     """The objects one frame shows. `arm`: the tool centre point (metres) when the arm may be
-    in view near the bench; its points are left out."""
+    in view near the bench; its points are left out. `known_holes`: holes seen before (the
+    tracker's): a top at the floor of one is that floor, even when the arm hides the cassette
+    in this frame."""
     info = frame.info
     depth = np.asarray(frame.depth, float)
     h, w = depth.shape
@@ -362,7 +387,7 @@ def detect(frame: Frame, namer: ColorNamer, params: PerceptionParams = Perceptio
             if cassette is None or r.area > cassette[0].area:
                 cassette = (r, top, sl, mask)
             continue
-        parts.append((r, top, _name(namer, rgb01[sl], mask), (sl, mask)))
+        parts.append((r, top, _name(namer, rgb01[sl], mask), (sl, mask), _overhung(depth, sl, mask, params)))
 
     holes: list[tuple[Rect, float, float]] = []
     if cassette is not None:
@@ -403,11 +428,15 @@ def detect(frame: Frame, namer: ColorNamer, params: PerceptionParams = Perceptio
                     yaw=_box_yaw(hr.yaw) if shape == "cubic" else 0.0, parent="cassette",
                     properties={"shape": shape, "number": number}))
 
-    for i, (r, top, color, (sl, mask)) in enumerate(parts, start=1):
+    hidden = set()
+    for i, (r, top, color, (sl, mask), overhung) in enumerate(parts, start=1):
         support = z0
         floor = False
-        for hr, top_h, bottom in holes:
-            if math.hypot(r.cx - hr.cx, r.cy - hr.cy) < max(hr.length, hr.width) / 2:
+        outlines = [(hr.cx, hr.cy, max(hr.length, hr.width) / 2, top_h, bottom) for hr, top_h, bottom in holes]
+        outlines += [(k.position[0], k.position[1], max(k.size[:2]) / 2, k.position[2] + k.size[2] / 2,
+                      k.position[2] - k.size[2] / 2) for k in known_holes]
+        for hx, hy, radius, top_h, bottom in outlines:
+            if math.hypot(r.cx - hx, r.cy - hy) < radius:
                 support = bottom
                 floor = top < top_h + params.min_height  # the hole's own floor, nothing in it
         if floor:
@@ -420,7 +449,25 @@ def detect(frame: Frame, namer: ColorNamer, params: PerceptionParams = Perceptio
             yaw=_box_yaw(r.yaw) if shape == "cubic" else 0.0,
             properties={"color": color, "shape": shape}))
         labels[sl][mask] = len(objects)
-    return Detection(objects=tuple(objects), surface_z=z0, arm_xy=arm_xy, labels=labels)
+        if overhung:
+            hidden.add(f"#{i}")
+    return Detection(objects=tuple(objects), surface_z=z0, arm_xy=arm_xy, hidden=frozenset(hidden),
+                     labels=labels, depth=depth, info=info)
+
+
+def _overhung(depth: np.ndarray, sl, mask: np.ndarray, params: PerceptionParams) -> bool:
+    """Whether pixels next to a top are far nearer the camera than it (more than
+    `max_height`): something above the work (the arm) hides part of it."""
+    pad = 3
+    r0, r1 = max(sl[0].start - pad, 0), min(sl[0].stop + pad, depth.shape[0])
+    c0, c1 = max(sl[1].start - pad, 0), min(sl[1].stop + pad, depth.shape[1])
+    big = np.zeros((r1 - r0, c1 - c0), bool)
+    big[sl[0].start - r0:sl[0].stop - r0, sl[1].start - c0:sl[1].stop - c0] = mask
+    ring = ndimage.binary_dilation(big, iterations=pad) & ~big
+    d = depth[r0:r1, c0:c1]
+    own = float(np.median(d[big]))
+    near = d[ring]
+    return bool(np.any((near > 0) & (near < own - params.max_height)))
 
 
 def _rays(info: CameraInfo, sl, mask: np.ndarray) -> np.ndarray:
@@ -465,19 +512,46 @@ class Tracker:
         letter = ID_LETTER.get(str(obj.properties.get("color", UNKNOWN)), "U")
         return f"{letter}{self._count}"
 
+    def holes(self) -> tuple[SceneObject, ...]:
+        return tuple(tr.obj for tr in self.tracks.values() if tr.obj.type == "hole")
+
+    def _fixtures(self, fixtures: list[SceneObject]) -> None:
+        """Fixtures are named by what they are. One not in this frame, or seen smaller than
+        before (partly hidden by the arm), keeps its last pose. A hole seen where a known hole
+        is keeps that hole's id, number and shape (numbering a half-hidden cassette's holes
+        afresh would renumber them); a hole where none was known gets the next number."""
+        holes = [o for o in fixtures if o.type == "hole"]
+        known = [tr.obj for tr in self.tracks.values() if tr.obj.type == "hole"]
+        for o in fixtures:
+            if o.type == "hole":
+                continue
+            old = self.tracks.get(o.id)
+            if old is not None and o.size[0] * o.size[1] < 0.9 * old.obj.size[0] * old.obj.size[1]:
+                continue
+            self.tracks[o.id] = Track(o)
+        if not known:
+            for o in holes:
+                self.tracks[o.id] = Track(o)
+            return
+        number = max(int(k.properties.get("number", 0)) for k in known)
+        for o in holes:
+            near = [k for k in known if math.dist(k.position[:2], o.position[:2]) < self.params.match_radius]
+            if near:
+                k = min(near, key=lambda k: math.dist(k.position[:2], o.position[:2]))
+                if o.size[0] * o.size[1] >= 0.9 * k.size[0] * k.size[1]:
+                    self.tracks[k.id] = Track(replace(o, id=k.id, properties=dict(k.properties)))
+            else:
+                number += 1
+                props = {**o.properties, "number": number}
+                self.tracks[f"H{number}"] = Track(replace(o, id=f"H{number}", properties=props))
+
     def update(self, det: Detection, tcp: tuple[float, float, float] | None = None,
                holding: bool = False) -> tuple[SceneObject, ...]:
         p = self.params
-        parts = [o for o in det.objects if o.type == "manufacturing"]
+        parts = [o for o in det.objects if o.type == "manufacturing" and o.id not in det.hidden]
+        partial = [o for o in det.objects if o.type == "manufacturing" and o.id in det.hidden]
         fixtures = [o for o in det.objects if o.type != "manufacturing"]
-        # Fixtures keep the ids the frame gives them (named by what they are); a fixture not in
-        # this frame keeps its last pose (the arm may hide the cassette).
-        seen_fixtures = {o.id for o in fixtures}
-        for o in fixtures:
-            self.tracks[o.id] = Track(o)
-        for tid, tr in list(self.tracks.items()):
-            if tr.obj.type != "manufacturing" and tid not in seen_fixtures:
-                tr.missed += 1
+        self._fixtures(fixtures)
         # The held part follows the tool centre point.
         if holding and tcp is not None and self.held is None:
             near = [(math.dist(tr.obj.position[:2], tcp[:2]), tid) for tid, tr in self.tracks.items()
@@ -527,6 +601,11 @@ class Tracker:
                 continue
             tr = self.tracks[tid]
             hidden = det.arm_xy is not None and math.dist(tr.obj.position[:2], det.arm_xy) < p.arm_radius + 0.03
+            # the arm in front of its top: there still, its pose the last one seen whole
+            top = (*tr.obj.position[:2], tr.obj.position[2] + tr.obj.size[2] / 2)
+            hidden |= det.occluded(top)
+            hidden |= any(math.dist(tr.obj.position[:2], o.position[:2]) < max(tr.obj.size[:2])
+                          for o in partial)
             if not hidden:
                 tr.missed += 1
                 if tr.missed >= p.keep_missed:

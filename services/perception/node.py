@@ -99,7 +99,8 @@ class PerceptionNode:
             log.warning("frame dropped reason=%s", exc)
             return
         with self._lock:
-            det = detect(frame, self.namer, self.config.params, arm=self.tcp)
+            det = detect(frame, self.namer, self.config.params, arm=self.tcp,
+                         known_holes=self.tracker.holes())
             objects = self.tracker.update(det, self.tcp, self.holding)
             self.frames += 1
             changed = self.scene is None or _moved(self.scene.objects, objects)
