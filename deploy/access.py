@@ -124,7 +124,7 @@ def users() -> list[str]:
     PROTECTED (whether or not the stack runs them yet) and `client`."""
     from deploy.stack import ROUTER, load_stack
 
-    names = {s.name for s in load_stack() if s.name != ROUTER}
+    names = {s.name for s in load_stack(perceive=True) if s.name != ROUTER}  # perception too
     names |= {u for g in PROTECTED for u in g.users}
     return [CLIENT_USER, *sorted(names - {CLIENT_USER})]
 

@@ -85,7 +85,8 @@ class Driver:
 
 
 def run_dialogue(d: dialogues.Dialogue, specs: list[ServiceSpec], values: dict[str, str],
-                 out: Path, text: bool, echo, also_up: set[str] = frozenset()) -> Outcome:
+                 out: Path, text: bool, echo, also_up: set[str] = frozenset(),
+                 perceive: bool = False) -> Outcome:
     outcome = Outcome(d.name)
     sup = Supervisor(specs, {**values, "out": str(out / d.name), "record": str(out / f"{d.name}.mcap")},
                      out / "logs" / d.name)
@@ -94,6 +95,8 @@ def run_dialogue(d: dialogues.Dialogue, specs: list[ServiceSpec], values: dict[s
     bus = ZenohBus("demo", conf=zenoh_config(connect=(values["endpoint"],)))
     try:
         wait_alive(bus, {s.name for s in specs} | set(also_up), timeout=90)
+        if perceive:
+            wait_perceived(bus, timeout=90)
         driver = Driver(bus, text)
         echo(f"== {d.name}: {d.note}")
         for turn in d.turns:
@@ -110,7 +113,9 @@ def run_dialogue(d: dialogues.Dialogue, specs: list[ServiceSpec], values: dict[s
             problem = dialogues.reply_problem(turn, reply.text)
             if problem:
                 outcome.problems.append(problem)
-        state = bus.request(m.SCENE_GET, m.SceneRequest(header=bus.header(m.SCENE_GET, 0)), 10)
+        # With perception on, the end is checked on the sim's physical truth (measuring only).
+        where = m.TRUTH_GET if perceive else m.SCENE_GET
+        state = bus.request(where, m.SceneRequest(header=bus.header(where, 0)), 10)
         outcome.problems += dialogues.end_problems(d, {o.id: o for o in state.objects})
         _picture(bus, out / f"{d.name}-end.png", echo)
     except Exception as exc:  # reported as the dialogue's failure, the demo goes on
@@ -120,6 +125,26 @@ def run_dialogue(d: dialogues.Dialogue, specs: list[ServiceSpec], values: dict[s
         sup.stop.set()
         runner.join(60)
     return outcome
+
+
+def wait_perceived(bus, timeout: float) -> None:
+    """Until the reasoner knows the objects the camera shows and the language their words (up
+    is not ready: perception has no scene before its first frame). Raises TimeoutError."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            seen = bus.request(m.SCENE_GET, m.SceneRequest(header=bus.header(m.SCENE_GET, 0)), 5)
+            words = {str(o.properties["color"]).lower() for o in seen.objects if "color" in o.properties}
+            facts = bus.request(m.FACTS, m.FactsRequest(header=bus.header(m.FACTS, 0)), 5).facts
+            grammar = bus.request(m.GRAMMAR_GET, m.GrammarRequest(header=bus.header(m.GRAMMAR_GET, 0)), 5)
+            known = {f for f in facts if f.startswith("object(")} - {"object(robot)"}
+            if known and words <= {w.lower() for w in grammar.vocabulary}:
+                return
+        except Exception as exc:  # not up yet: ask again
+            log.info("not ready on the perceived scene reason=%s", exc)
+        if time.monotonic() > deadline:
+            raise TimeoutError("the reasoner or the language does not know the perceived scene")
+        time.sleep(0.5)
 
 
 def _picture(bus, path: Path, echo) -> None:
@@ -136,10 +161,10 @@ def _picture(bus, path: Path, echo) -> None:
 
 
 def run(out: Path, text: bool = False, serve: bool = False, only: list[str] | None = None,
-        scene: Path = PAPER_SCENE, echo=print) -> int:
+        scene: Path = PAPER_SCENE, echo=print, perceive: bool = False) -> int:
     out.mkdir(parents=True, exist_ok=True)
     values = {"endpoint": free_endpoint(), "scene": str(Path(scene).resolve()), "out": str(out)}
-    all_specs = load_stack()
+    all_specs = load_stack(perceive=perceive)
     if text:
         all_specs = [s for s in all_specs if s.name not in ("asr",)]
     viz_args = ("--save", str(out / "view.rrd"), *(("--serve",) if serve else ()))
@@ -156,7 +181,8 @@ def run(out: Path, text: bool = False, serve: bool = False, only: list[str] | No
             if only and d.name not in only:
                 continue
             outcomes.append(run_dialogue(d, per_dialogue, values, out, text, echo,
-                                         also_up={s.name for s in long_lived} - {ROUTER}))
+                                         also_up={s.name for s in long_lived} - {ROUTER},
+                                         perceive=perceive))
     finally:
         base.stop.set()
         base_thread.join(60)
@@ -180,7 +206,12 @@ def _demo(args) -> int:
     if out.exists() and any(out.iterdir()):
         print(f"{out}: not empty; give another --out", file=sys.stderr)
         return 2
-    code = run(out, text=args.text, serve=args.serve, only=args.only.split(",") if args.only else None)
+    if args.perceive and args.record:
+        print("--record re-records the committed fixtures, which are made without --perceive",
+              file=sys.stderr)
+        return 2
+    code = run(out, text=args.text, serve=args.serve, only=args.only.split(",") if args.only else None,
+               perceive=args.perceive)
     if args.record and code == 0:
         # re-recording the committed fixtures is this explicit step, never a test's side effect
         target = Path(args.record)
@@ -199,6 +230,9 @@ def register(sub) -> None:
     p.add_argument("--serve", action="store_true", help="watch in the Rerun web viewer on 127.0.0.1")
     p.add_argument("--out", default=None, help="output folder (default benchtalk-out/demo-<time>)")
     p.add_argument("--only", default=None, help="comma-separated dialogue names")
+    p.add_argument("--perceive", action="store_true",
+                   help="the services use the scene the cell's camera sees (perception); the "
+                        "end state is checked on the sim's truth")
     p.add_argument("--record", default=None, metavar="DIR",
                    help="after a successful run, copy the dialogues' recordings into DIR "
                         "(make record: into recordings/)")

@@ -61,9 +61,29 @@ class ServiceSpec:
                 *(a.format(**values) for a in self.args)]
 
 
-def load_stack(path: Path = STACK_FILE) -> list[ServiceSpec]:
-    """The router first, then the services in file order."""
+def load_stack(path: Path = STACK_FILE, perceive: bool = False) -> list[ServiceSpec]:
+    """The router first, then the services in file order. perceive: with the file's
+    `perceive` section applied (perception added, the services' arguments replaced)."""
     data = yaml.safe_load(path.read_text())
+    if perceive:
+        return _perceived(data, _load(data))
+    return _load(data)
+
+
+def _perceived(data: dict, specs: list[ServiceSpec]) -> list[ServiceSpec]:
+    section = data.get("perceive") or {}
+    args = section.get("args") or {}
+    out = [ServiceSpec(s.name, tuple(str(a) for a in args[s.name]), s.container_args, s.ports)
+           if s.name in args else s for s in specs]
+    for name, spec in (section.get("add") or {}).items():
+        spec = spec or {}
+        new = ServiceSpec(name, tuple(str(a) for a in spec.get("args", ())))
+        after = [i for i, s in enumerate(out) if s.name == spec.get("after")]
+        out.insert(after[0] + 1 if after else len(out), new)
+    return out
+
+
+def _load(data: dict) -> list[ServiceSpec]:
     router = data.get("router") or {}
     specs = [ServiceSpec(ROUTER, ports=tuple((router.get("container") or {}).get("ports", ())))]
     for name, spec in (data.get("services") or {}).items():
@@ -183,7 +203,7 @@ def fresh_state(folder: Path) -> list[Path]:
 
 def _up(args) -> int:
     values = _values(args)
-    specs = load_stack()
+    specs = load_stack(perceive=args.perceive)
     if args.only:
         wanted = {ROUTER, *args.only.split(",")}
         unknown = wanted - {s.name for s in specs}
@@ -321,6 +341,9 @@ def register(sub) -> None:
     up.add_argument("--log-level", default="INFO")
     up.add_argument("--access", action="store_true",
                     help="access control (deploy/access.py) with fresh passwords in OUT/access")
+    up.add_argument("--perceive", action="store_true",
+                    help="the scene is what the cell's camera sees: the perception service "
+                         "makes it, the sim's own is kept apart for measuring")
     up.add_argument("--resume", action="store_true",
                     help="take back the state a previous stack left in OUT/state (the dialogue, "
                          "the queue, the cell) instead of starting afresh")

@@ -31,3 +31,19 @@ services:
     args: [--scene, "{scene}", --state, "{state}"]
   tts:
     args: [--out, "{out}/tts"]
+# With --perceive (`stack up`, `demo`): perception joins and makes the scene every other service
+# uses; the sim streams its RGB-D camera and keeps its own scene (the physical truth) on the
+# truth key, for measuring only. These arguments replace the services' own: only the sim reads
+# the scene file (the recorder keeps its name and text for replays).
+perceive:
+  add:
+    perception:
+      after: sim
+      args: []
+  args:
+    sim: [--scene, "{scene}", --state, "{state}", --perceive]
+    asr: []
+    language: []
+    spatial: []
+    motion: [--rapid-out, "{out}/rapid", --state, "{state}"]
+    reasoning: [--state, "{state}"]

@@ -88,7 +88,11 @@ class SimNode:
         if self.config.camera is not None:
             self._handles.append(self.bus.serve(RGBD_GET, self.on_rgbd))
         self._publish(self.core.start_outputs())
-        self._frame()
+        # the first frame on the thread every render runs on (a GL context is current on one)
+        if self._soon is not None:
+            self._soon(self._frame)
+        else:
+            self._frame()
         if self._soon is not None:
             self._resender = threading.Thread(target=self._resend_loop, name="sim-resend", daemon=True)
             self._resender.start()
