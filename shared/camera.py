@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -90,12 +91,23 @@ def rays(width: int, height: int, fx: float, fy: float, cx: float, cy: float) ->
     return out
 
 
+@lru_cache(maxsize=8)
+def _directions(width: int, height: int, fx: float, fy: float, cx: float, cy: float,
+                rotation: tuple[float, ...]) -> np.ndarray:
+    out = rays(width, height, fx, fy, cx, cy) @ np.array(rotation, float).reshape(3, 3).T
+    out.setflags(write=False)
+    return out.astype(np.float32)
+
+
 def deproject(depth: np.ndarray, fx: float, fy: float, cx: float, cy: float,
               rotation: np.ndarray, position: np.ndarray) -> np.ndarray:
-    """(h, w, 3) base-frame points of a depth image (metres along optical z)."""
+    """(h, w, 3) float32 base-frame points of a depth image (metres along optical z); a pixel
+    of depth 0 (nothing hit) comes out at the camera's centre. The pixels' directions are
+    computed once per camera."""
     h, w = depth.shape
-    optical = rays(w, h, fx, fy, cx, cy) * depth[..., None]
-    return optical @ np.asarray(rotation).T + np.asarray(position)
+    dirs = _directions(w, h, float(fx), float(fy), float(cx), float(cy),
+                       tuple(float(v) for v in np.asarray(rotation).ravel()))
+    return dirs * np.asarray(depth, np.float32)[..., None] + np.asarray(position, np.float32)
 
 
 def project(points: np.ndarray, fx: float, fy: float, cx: float, cy: float,

@@ -4,6 +4,7 @@ truth goes to SCENE_TRUTH, and a scripted pick and place is followed with the pa
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from shared.bus import MemoryBus
@@ -115,3 +116,20 @@ def test_no_frame_yet_is_an_error_not_an_empty_cell():
             hub.endpoint("t").request(SCENE_GET, SceneRequest(header=hub.header(SCENE_GET, 0)), 2)
     finally:
         node.close()
+
+
+def test_the_viewer_shows_the_image_the_depth_and_the_detections(cell, tmp_path):
+    from tests.test_viz import read_rrd, run_core
+
+    sim, perception, test, got = cell
+    frame = [f for f in got[CAMERA_RGBD.key] if len(f.rgb) == 640 * 480 * 3][-1]
+    scene = got[SCENE.key][-1]
+    path = tmp_path / "rgbd.rrd"
+    run_core([(SCENE, scene), (CAMERA_RGBD, frame)], path)
+    latest = read_rrd(path).latest()
+    assert "/cell/camera/image/rgb" in latest and "/cell/camera/depth" in latest
+    assert any(k.startswith("Pinhole:") for k in latest["/cell/camera/image"])
+    labels = latest["/cell/camera/image/detections"]["Points2D:labels"]
+    assert sorted(labels) == sorted(o.id for o in scene.objects if o.type == "manufacturing")
+    uv = np.array(latest["/cell/camera/image/detections"]["Points2D:positions"])
+    assert (uv[:, 0] > 0).all() and (uv[:, 0] < 640).all() and (uv[:, 1] > 0).all() and (uv[:, 1] < 480).all()

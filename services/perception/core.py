@@ -175,6 +175,7 @@ def min_rect(xy: np.ndarray, pad: float = 0.0) -> Rect | None:
     each side grown by `pad` (half a pixel's footprint each way: the points are pixel centres)."""
     if len(xy) < 4:
         return None
+    xy = np.asarray(xy, float)
     try:
         hull = ConvexHull(xy)
     except QhullError:
@@ -287,15 +288,15 @@ def detect(frame: Frame, namer: ColorNamer, params: PerceptionParams = Perceptio
     tracker's): a top at the floor of one is that floor, even when the arm hides the cassette
     in this frame."""
     info = frame.info
-    depth = np.asarray(frame.depth, float)
+    depth = np.asarray(frame.depth, np.float32)
     h, w = depth.shape
     rot = np.array(info.rotation, float).reshape(3, 3)
     pts = deproject(depth, info.fx, info.fy, info.cx, info.cy, rot, np.array(info.position))
     valid = depth > 0
-    z = np.where(valid, pts[..., 2], np.nan)
-    rgb01 = np.asarray(frame.rgb, float) / 255.0
-    z0 = _surface_height(z[valid], params.surface_band)
-    height = z - z0
+    z = pts[..., 2]
+    rgb01 = _Unit(frame.rgb)
+    z0 = _surface_height(z[valid][::4], params.surface_band)  # every 4th: the peak is wide
+    height = z - np.float32(z0)
 
     objects: list[SceneObject] = []
     surface = valid & (np.abs(height) < params.surface_band)
@@ -344,20 +345,22 @@ def detect(frame: Frame, namer: ColorNamer, params: PerceptionParams = Perceptio
                                    position=(r.cx, r.cy, z0 - t / 2), size=(r.length, r.width, t),
                                    yaw=r.yaw, properties={"side": side, "color": "black"}))
 
-    over = np.zeros((h, w), bool)
+    # what stands on a support: the height band first (few pixels), then over which support
+    band = valid & (height > params.min_height) & (height < params.max_height)
+    rows, cols = np.nonzero(band)
+    px, py, pz = pts[rows, cols, 0], pts[rows, cols, 1], pts[rows, cols, 2]
+    keep = np.zeros(len(rows), bool)
     for r in supports:
         c, s = math.cos(r.yaw), math.sin(r.yaw)
-        dx, dy = pts[..., 0] - r.cx, pts[..., 1] - r.cy
-        u, v = dx * c + dy * s, -dx * s + dy * c
-        over |= (np.abs(u) <= r.length / 2 + 0.01) & (np.abs(v) <= r.width / 2 + 0.01)
-    above = valid & over & (height > params.min_height) & (height < params.max_height)
+        dx, dy = px - r.cx, py - r.cy
+        keep |= (np.abs(dx * c + dy * s) <= r.length / 2 + 0.01) & (np.abs(-dx * s + dy * c) <= r.width / 2 + 0.01)
     arm_xy = None
     if arm is not None:
         arm_xy = (float(arm[0]), float(arm[1]))
-        near_arm = (np.hypot(pts[..., 0] - arm[0], pts[..., 1] - arm[1]) < params.arm_radius) & \
-                   (pts[..., 2] > arm[2] - params.arm_below)
-        above &= ~near_arm
-    zf = np.where(above, height, 1e3)  # not above: far from any top's height
+        keep &= ~((np.hypot(px - arm[0], py - arm[1]) < params.arm_radius) & (pz > arm[2] - params.arm_below))
+    above = np.zeros((h, w), bool)
+    above[rows[keep], cols[keep]] = True
+    zf = np.where(above, height, np.float32(1e3))  # not above: far from any top's height
     flat = above.copy()
     for axis in (0, 1):
         step = np.abs(np.diff(zf, axis=axis))
@@ -463,10 +466,9 @@ def _overhung(depth: np.ndarray, sl, mask: np.ndarray, params: PerceptionParams)
     c0, c1 = max(sl[1].start - pad, 0), min(sl[1].stop + pad, depth.shape[1])
     big = np.zeros((r1 - r0, c1 - c0), bool)
     big[sl[0].start - r0:sl[0].stop - r0, sl[1].start - c0:sl[1].stop - c0] = mask
-    ring = ndimage.binary_dilation(big, iterations=pad) & ~big
     d = depth[r0:r1, c0:c1]
     own = float(np.median(d[big]))
-    near = d[ring]
+    near = d[~big]  # the top's box grown by `pad` pixels, the top left out
     return bool(np.any((near > 0) & (near < own - params.max_height)))
 
 
@@ -477,6 +479,17 @@ def _rays(info: CameraInfo, sl, mask: np.ndarray) -> np.ndarray:
     u = cols + sl[1].start + 0.5
     optical = np.stack([(u - info.cx) / info.fx, (v - info.cy) / info.fy, np.ones_like(u, float)], axis=1)
     return optical @ np.array(info.rotation, float).reshape(3, 3).T
+
+
+class _Unit:
+    """An sRGB uint8 image read as 0..1 floats slice by slice (the whole image is never
+    converted: only the regions named)."""
+
+    def __init__(self, rgb8: np.ndarray):
+        self.rgb8 = np.asarray(rgb8)
+
+    def __getitem__(self, sl) -> np.ndarray:
+        return self.rgb8[sl].astype(float) / 255.0
 
 
 def _name(namer: ColorNamer, rgb01: np.ndarray, mask: np.ndarray) -> str:

@@ -165,6 +165,7 @@ class VizCore:
             m.SIM_EVENT: self.on_sim_event,
             m.RAPID: self.on_rapid,
             m.CAMERA: self.on_camera,
+            m.CAMERA_RGBD: self.on_rgbd,
         }
 
     def start(self) -> None:
@@ -510,6 +511,37 @@ class VizCore:
                        level="WARN")
 
     # -- camera -----------------------------------------------------------------------------
+
+    def on_rgbd(self, msg: m.RgbdImage) -> None:
+        """The cell's RGB-D camera where it stands (its pose and pinhole), its colour image
+        (JPEG), its depth (every second pixel: the viewer's file stays small) and, over the
+        image, the parts of the current scene (with --perceive: what perception made of it)."""
+        i = msg.info
+        n = i.width * i.height
+        if msg.error or len(msg.rgb) != 3 * n or len(msg.depth) != 4 * n:
+            log.warning("camera frame dropped error=%s rgb=%d depth=%d", msg.error or "-",
+                        len(msg.rgb), len(msg.depth))
+            return
+        self._at(msg)
+        rot = np.array(i.rotation, float).reshape(3, 3)
+        self._log("cell/camera", rr.Transform3D(translation=i.position, mat3x3=rot))
+        self._log("cell/camera/image", rr.Pinhole(focal_length=[i.fx, i.fy], principal_point=[i.cx, i.cy],
+                                                  width=i.width, height=i.height,
+                                                  camera_xyz=rr.ViewCoordinates.RDF))
+        rgb = np.frombuffer(msg.rgb, np.uint8).reshape(i.height, i.width, 3)
+        self._log("cell/camera/image/rgb", rr.Image(rgb).compress(jpeg_quality=85))
+        depth = np.frombuffer(msg.depth, "<f4").reshape(i.height, i.width)[::2, ::2]
+        self.rec.log("cell/camera/depth", rr.DepthImage(np.ascontiguousarray(depth), meter=1.0))
+        self.counts["cell/camera/depth"] += 1
+        parts = [o for o in self.objects.values() if o.type == "manufacturing"]
+        if parts:
+            tops = np.array([(o.position[0], o.position[1], o.position[2] + o.size[2] / 2) for o in parts])
+            optical = (tops - np.array(i.position)) @ rot
+            uv = np.stack([optical[:, 0] / optical[:, 2] * i.fx + i.cx,
+                           optical[:, 1] / optical[:, 2] * i.fy + i.cy], axis=1)
+            self._log("cell/camera/image/detections",
+                      rr.Points2D(uv, labels=[o.id for o in parts], radii=3.0,
+                                  colors=[object_color(o) for o in parts], show_labels=True))
 
     def on_camera(self, msg: m.CameraImage) -> None:
         if not msg.png.startswith(b"\x89PNG\r\n\x1a\n"):
