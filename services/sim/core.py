@@ -177,7 +177,7 @@ class SimCore:
 
         self.holding: str | None = None
         self.foreign_names = False
-        """Object names in trajectories may be another's (perception's ids): see _execute."""
+        """Object names in trajectories are another's (perception's ids): see _execute."""
         self._base_ns = 0
         self._base_steps = self.steps
         self._last_ns = 0
@@ -390,9 +390,9 @@ class SimCore:
             detail = "no duration given: moved at the speed limits"
         elif plan.slowed > 1.0 + 1e-9:
             detail = f"slowed to the speed limits (x{plan.slowed:.2f})"
-        # With foreign names (perception's ids), a name the cell does not know is whatever the
-        # fingers close on or hold.
-        named = traj.object if traj.object in self.objects else None
+        # With foreign names (perception's ids, which may well spell one of the cell's own),
+        # a name is whatever the fingers close on or hold.
+        named = traj.object if traj.object in self.objects and not self.foreign_names else None
         if traj.gripper == "close":
             self.data.ctrl[self._finger_u] = 0.0
             yield from self._wait_fingers()
