@@ -769,13 +769,13 @@ SCENE_TRUTH = Topic(_k("sim", "truth"), SceneState)
 """With perception on (stack --perceive), the sim's physical truth goes here, for measuring
 only, and SCENE carries the perceived scene (published by `perception`)."""
 RGBD_GET = Service(_k("sim", "rgbd_get"), RgbdRequest, RgbdImage)
+"""A frame now (an error reply when the sim runs without its camera)."""
 TRUTH_GET = Service(_k("sim", "truth_get"), SceneRequest, SceneState)
-"""With perception on: the sim's physical truth now (for measuring: the demo's end checks)."""
-PERCEPTION_GET = Service(_k("perception", "scene_get"), SceneRequest, SceneState)
-"""The perceived scene now (whatever SCENE carries)."""
+"""The sim's physical truth now: with perception on, for measuring only (the demo's end
+checks); without, the same as SCENE_GET."""
 
 TOPICS = TOPICS + (CAMERA_RGBD, SCENE_TRUTH)
-SERVICES = SERVICES + (RGBD_GET, TRUTH_GET, PERCEPTION_GET)
+SERVICES = SERVICES + (RGBD_GET, TRUTH_GET)
 UNRECORDED: tuple[str, ...] = (CAMERA_RGBD.key,)
 """Keys the recorder leaves out unless told otherwise: camera frames are about 2.9 MB of JSON
 each, the dialogues' recordings stay small, and what the camera saw is in the perceived SCENE

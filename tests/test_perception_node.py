@@ -11,7 +11,6 @@ from shared.bus import MemoryBus
 from shared.camera import CameraSpec
 from shared.messages import (
     CAMERA_RGBD,
-    PERCEPTION_GET,
     SCENE,
     SCENE_GET,
     SCENE_TRUTH,
@@ -64,7 +63,7 @@ def test_the_scene_on_the_bus_is_the_perceived_one_and_the_truth_is_apart(cell):
     assert got[SCENE.key] and all(s.header.source == "perception" for s in got[SCENE.key])
     assert got[SCENE_TRUTH.key] and all(s.header.source == "sim" for s in got[SCENE_TRUTH.key])
     seen = ask(test, SCENE_GET)
-    assert seen.scene == "perceived" and seen == ask(test, PERCEPTION_GET)
+    assert seen.scene == "perceived"
     truth = ask(test, TRUTH_GET)
     assert {o.id for o in truth.objects} == {o.id for o in load_scene(PAPER_SCENE).objects}
     parts = match(list(truth.objects), list(seen.objects), "manufacturing")
@@ -133,3 +132,21 @@ def test_the_viewer_shows_the_image_the_depth_and_the_detections(cell, tmp_path)
     assert sorted(labels) == sorted(o.id for o in scene.objects if o.type == "manufacturing")
     uv = np.array(latest["/cell/camera/image/detections"]["Points2D:positions"])
     assert (uv[:, 0] > 0).all() and (uv[:, 0] < 640).all() and (uv[:, 1] > 0).all() and (uv[:, 1] < 480).all()
+
+
+def test_the_recorder_leaves_camera_frames_out_unless_asked(cell, tmp_path):
+    from shared.recording import read_recording
+    from services.recorder.node import RecorderNode
+
+    sim, perception, test, got = cell
+    frame = [f for f in got[CAMERA_RGBD.key] if len(f.rgb) == 640 * 480 * 3][-1]
+    counts = {}
+    for images in (False, True):
+        rec = RecorderNode(test, tmp_path / f"r{images}.mcap", images=images)
+        rec.activate()
+        test.publish(CAMERA_RGBD, frame)
+        test.publish(SCENE, got[SCENE.key][-1])
+        rec.close()
+        counts[images] = [r.key for r in read_recording(tmp_path / f"r{images}.mcap")]
+    assert SCENE.key in counts[False] and CAMERA_RGBD.key not in counts[False]
+    assert counts[True].count(CAMERA_RGBD.key) == 1

@@ -3,7 +3,7 @@
 In: CAMERA_RGBD (the sim's RGB-D frames), JOINTS (where the tool centre point is and whether
 the gripper holds something: the robot's own sense of itself, not the scene). Out: SCENE (the
 perceived SceneState, published when a frame changes what is seen, and re-sent every
-`resend_s`), SCENE_GET and PERCEPTION_GET (the perceived scene now). With no frame yet, a
+`resend_s`), SCENE_GET (the perceived scene now). With no frame yet, a
 request is answered with an error, so a caller waits for SCENE instead of taking an empty
 cell.
 
@@ -21,7 +21,6 @@ from shared.bus import Bus, Handle
 from shared.messages import (
     CAMERA_RGBD,
     JOINTS,
-    PERCEPTION_GET,
     RGBD_GET,
     SCENE,
     SCENE_GET,
@@ -75,7 +74,6 @@ class PerceptionNode:
             self.bus.subscribe(JOINTS, self.on_joints),
             self.bus.subscribe(CAMERA_RGBD, self.on_frame),
             self.bus.serve(SCENE_GET, self.on_get),
-            self.bus.serve(PERCEPTION_GET, self.on_get),
         ]
         threading.Thread(target=self._first_look, name="perception-first", daemon=True).start()
         threading.Thread(target=self._resend_loop, name="perception-resend", daemon=True).start()

@@ -5,7 +5,7 @@ import threading
 from pathlib import Path
 
 from shared.bus import Bus
-from shared.messages import ALL_KEYS, UNRECORDED, type_for_key
+from shared.messages import ALL_KEYS, UNRECORDED, schema_name, type_for_key
 from shared.recording import McapSink, RecordingError
 
 log = logging.getLogger(__name__)
@@ -44,7 +44,10 @@ class RecorderNode:
         log.info("recording out=%s", self.out)
 
     def on_frame(self, key: str, schema: str, payload: bytes) -> None:
-        if key in self.skip:
+        if key in self.skip:  # not recorded, and not decoded when it says it is the right type
+            cls = type_for_key(key)
+            if cls is not None and schema != schema_name(cls):
+                self.bus._check(key, cls, schema, payload)  # tells what is wrong with it
             return
         cls = type_for_key(key)
         if cls is None:

@@ -33,6 +33,7 @@ from shared.messages import (
 )
 from shared.scene import load_scene
 from shared.state import StateFile
+from shared.camera import CameraSpec
 from services.sim import camera
 from services.sim.cell import build_cell
 from services.sim.config import SimConfig
@@ -83,10 +84,10 @@ class SimNode:
     def activate(self) -> None:
         self._handles.append(self.bus.subscribe(TRAJECTORY, self.on_trajectory))
         self._handles.append(self.bus.serve(RENDER, self.on_render))
-        self._handles.append(self.bus.serve(TRUTH_GET if self.config.perceive else SCENE_GET,
-                                            self.on_scene_get))
-        if self.config.camera is not None:
-            self._handles.append(self.bus.serve(RGBD_GET, self.on_rgbd))
+        if not self.config.perceive:  # with perception on, it serves the scene
+            self._handles.append(self.bus.serve(SCENE_GET, self.on_scene_get))
+        self._handles.append(self.bus.serve(TRUTH_GET, self.on_scene_get))
+        self._handles.append(self.bus.serve(RGBD_GET, self.on_rgbd))
         self._publish(self.core.start_outputs())
         # the first frame on the thread every render runs on (a GL context is current on one)
         if self._soon is not None:
@@ -150,6 +151,9 @@ class SimNode:
     def _rgbd(self) -> RgbdImage:
         spec = self.config.camera
         header = self.bus.header(CAMERA_RGBD, self.core.joint_state.header.stamp_ns)
+        if spec is None:
+            return RgbdImage(header=header, info=camera.info(CameraSpec()),
+                             error="no camera: the sim runs without --camera")
         renderer = self._get_renderer()
         if renderer is None:
             return RgbdImage(header=header, info=camera.info(spec), error=f"no renderer: {self._render_error}")
