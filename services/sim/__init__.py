@@ -7,6 +7,12 @@ Outputs: SCENE (SceneState: at start, after every step that moved an object, and
 unchanged, same header, every second for late joiners), JOINTS (JointState every 1/25 s of
 simulated time while executing, re-sent unchanged when idle), SIM_EVENT (one ExecutionEvent
 per trajectory: step_done or failed, with command_id and step copied and a reason).
+With --camera HZ / --perceive (services/sim/camera.py): CAMERA_RGBD (RgbdImage of the cell's
+calibrated RGB-D camera: at start, after every step, every 1/HZ s while idle) and RGBD_GET
+(a frame now; an error reply without the camera). TRUTH_GET is the SceneState always; with
+--perceive it is the only way to it: SCENE goes to SCENE_TRUTH, perception serves SCENE and
+SCENE_GET, and a trajectory's `object` is never read (perception's ids are not the cell's):
+a close holds whatever is between the fingers, an open releases what is held.
 
 How a trajectory is used:
 - names: some or all of j1..j6 (any order; a joint not named holds its target). positions:
