@@ -16,3 +16,18 @@ def test_dialogue_through_the_stack(name, tmp_path):
     keys = {r.key for r in read_recording(tmp_path / f"{name}.mcap")}
     assert {"benchtalk/reasoning/reply", "benchtalk/sim/joints", "benchtalk/motion/trajectory"} <= keys
     assert (tmp_path / "view.rrd").stat().st_size > 0
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("name", [d.name for d in dialogues.load()])
+def test_dialogue_through_the_stack_on_the_perceived_scene(name, tmp_path):
+    """`benchtalk demo --perceive`: perception makes the scene, the end is checked on the sim's
+    truth, and the recording holds the perceived scene but no camera frame."""
+    lines = []
+    assert demo.run(tmp_path, text=True, only=[name], echo=lines.append, perceive=True) == 0, "\n".join(lines)
+    assert f"{name}: every reply as the paper prints it, every object where it was sent" in lines
+    recorded = list(read_recording(tmp_path / f"{name}.mcap"))
+    keys = {r.key for r in recorded}
+    assert {"benchtalk/sim/truth", "benchtalk/sim/scene", "benchtalk/motion/trajectory"} <= keys
+    assert "benchtalk/sim/rgbd" not in keys
+    assert {r.msg.header.source for r in recorded if r.key == "benchtalk/sim/scene"} == {"perception"}
