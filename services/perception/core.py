@@ -266,8 +266,8 @@ class Detection:
 
 def _pixel_pad(info: CameraInfo, points: np.ndarray) -> float:
     """Half the footprint of one pixel at these points (metres)."""
-    dist = np.linalg.norm(points - np.array(info.position), axis=-1)
-    return float(np.median(dist)) / info.fx / 2
+    dist = math.dist(np.asarray(points, float).mean(axis=0), info.position)  # at their centre
+    return dist / info.fx / 2
 
 
 def _surface_height(z: np.ndarray, band: float) -> float:
