@@ -91,3 +91,17 @@ def test_stack_up_supervises_and_stops_cleanly(tmp_path):
     files = sorted(Path(tmp_path).glob("recording*.mcap"))
     assert [f.name for f in files] == ["recording.1.mcap", "recording.mcap"]
     list(read_recording(files[0]))
+
+
+def test_the_perceived_stack_adds_perception_and_only_the_sim_reads_the_scene():
+    from deploy.stack import load_stack
+
+    plain = [s.name for s in load_stack()]
+    specs = load_stack(perceive=True)
+    names = [s.name for s in specs]
+    assert "perception" not in plain
+    assert names == plain[:plain.index("sim") + 1] + ["perception"] + plain[plain.index("sim") + 1:]
+    args = {s.name: s.args for s in specs}
+    assert "--perceive" in args["sim"] and "{scene}" in args["sim"]
+    readers = {n for n, a in args.items() if "--scene" in a}
+    assert readers == {"sim", "recorder"}  # the recorder keeps the file for replays only
