@@ -141,7 +141,7 @@ def users(cells: tuple[str, ...] = (DEFAULT_CELL,)) -> list[str]:
     named in PROTECTED (whether or not the stack runs them yet), and `client`."""
     from deploy.stack import ROUTER, load_stack
 
-    services = {s.name for s in load_stack() if s.name != ROUTER}
+    services = {s.name for s in load_stack(perceive=True) if s.name != ROUTER}  # perception too
     services |= {u for g in PROTECTED for u in g.users}
     names = {cell_user(s, check_cell(c)) for s in services for c in cells}
     return [CLIENT_USER, *sorted(names - {CLIENT_USER})]

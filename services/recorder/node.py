@@ -5,7 +5,7 @@ import threading
 from pathlib import Path
 
 from shared.bus import Bus
-from shared.messages import ALL_KEYS, LIVELINESS_PREFIX, split_cell, type_for_key
+from shared.messages import ALL_KEYS, LIVELINESS_PREFIX, UNRECORDED, schema_name, split_cell, type_for_key
 from shared.recording import McapSink, RecordingError
 
 log = logging.getLogger(__name__)
@@ -28,8 +28,10 @@ def next_free(path: Path) -> Path:
 
 
 class RecorderNode:
-    def __init__(self, bus: Bus, out: Path, metadata: dict[str, str] | None = None):
+    def __init__(self, bus: Bus, out: Path, metadata: dict[str, str] | None = None,
+                 images: bool = False):
         self.bus = bus
+        self.skip = () if images else UNRECORDED
         self.out = next_free(Path(out))
         self.out.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.out, "wb")
@@ -45,6 +47,11 @@ class RecorderNode:
         # A recorder of one cell sees logical keys; of every cell, wire keys (kept as they are).
         found = split_cell(key)
         logical = found[1] if found is not None else key
+        if logical in self.skip:  # not recorded, and not decoded when it says it is the right type
+            cls = type_for_key(logical)
+            if cls is not None and schema != schema_name(cls):
+                self.bus._check(key, cls, schema, payload)  # tells what is wrong with it
+            return
         cls = type_for_key(logical)
         if cls is None:
             if not logical.startswith(LIVELINESS_PREFIX + "/"):

@@ -14,7 +14,11 @@ import time
 
 from shared.bus import Bus, Handle
 from shared.messages import (
+    CAMERA_RGBD,
     JOINTS,
+    RGBD_GET,
+    SIM_EVENT,
+    TRUTH_GET,
     RENDER,
     SCENE,
     SCENE_EDIT,
@@ -25,11 +29,15 @@ from shared.messages import (
     RenderRequest,
     SceneEdit,
     SceneEditResult,
+    RgbdImage,
+    RgbdRequest,
     SceneRequest,
     SceneState,
 )
 from shared.scene import load_scene
 from shared.state import StateFile
+from shared.camera import CameraSpec
+from services.sim import camera
 from services.sim.cell import build_cell
 from services.sim.config import SimConfig
 from services.sim.core import Output, SimCore, SimMemory
@@ -46,9 +54,12 @@ class SimNode:
         self.config = config.check()
         scene = load_scene(config.scene)
         self.cell = build_cell(scene, density=config.density, timestep=config.timestep)
+        if config.camera is not None:
+            self.cell = camera.with_camera(self.cell, config.camera)
         for note in self.cell.notes:
             log.warning("cell note=%s", note)
         self.core = SimCore(self.cell, self.config, bus.stamper)
+        self.core.foreign_names = self.config.perceive
         log.info("cell built scene=%s bodies=%d geoms=%d objects=%d", scene.name,
                  self.core.model.nbody, self.core.model.ngeom, len(self.cell.free))
         self._soon = getattr(bus, "call_soon", None)
@@ -76,12 +87,22 @@ class SimNode:
     def activate(self) -> None:
         self._handles.append(self.bus.subscribe(TRAJECTORY, self.on_trajectory))
         self._handles.append(self.bus.serve(RENDER, self.on_render))
-        self._handles.append(self.bus.serve(SCENE_GET, self.on_scene_get))
+        if not self.config.perceive:  # with perception on, it serves the scene
+            self._handles.append(self.bus.serve(SCENE_GET, self.on_scene_get))
+        self._handles.append(self.bus.serve(TRUTH_GET, self.on_scene_get))
+        self._handles.append(self.bus.serve(RGBD_GET, self.on_rgbd))
         self._handles.append(self.bus.serve(SCENE_EDIT, self.on_edit))  # issue 19: live cell
         self._publish(self.core.start_outputs())
+        # the first frame on the thread every render runs on (a GL context is current on one)
+        if self._soon is not None:
+            self._soon(self._frame)
+        else:
+            self._frame()
         if self._soon is not None:
             self._resender = threading.Thread(target=self._resend_loop, name="sim-resend", daemon=True)
             self._resender.start()
+            if self.config.camera is not None and self.config.camera.rate_hz > 0:
+                threading.Thread(target=self._camera_loop, name="sim-camera", daemon=True).start()
 
     def close(self) -> None:
         self._stop.set()
@@ -139,7 +160,32 @@ class SimNode:
             return CameraImage(**image, png=b"", error=str(exc))
         return CameraImage(**image, png=png(rgb))
 
+    def on_rgbd(self, _request: RgbdRequest) -> RgbdImage:
+        return self._rgbd()
+
     # -- internals --------------------------------------------------------------------------
+
+    def _rgbd(self) -> RgbdImage:
+        spec = self.config.camera
+        header = self.bus.header(CAMERA_RGBD, self.core.joint_state.header.stamp_ns)
+        if spec is None:
+            return RgbdImage(header=header, info=camera.info(CameraSpec()),
+                             error="no camera: the sim runs without --camera")
+        renderer = self._get_renderer()
+        if renderer is None:
+            return RgbdImage(header=header, info=camera.info(spec), error=f"no renderer: {self._render_error}")
+        rgb, depth = camera.render(renderer, self.core.data, spec)
+        return camera.message(header, spec, rgb, depth)
+
+    def _frame(self) -> None:
+        """A camera frame on the bus now (dispatcher thread)."""
+        if self.config.camera is not None and not self._stop.is_set():
+            self.bus.publish(CAMERA_RGBD, self._rgbd())
+
+    def _camera_loop(self) -> None:
+        period = 1.0 / self.config.camera.rate_hz
+        while not self._stop.wait(period):
+            self._soon(lambda: None if self.core.busy else self._frame())
 
     def _tick(self) -> None:
         if self._stop.is_set():
@@ -167,8 +213,12 @@ class SimNode:
         self._publish(outputs)
 
     def _publish(self, outputs: list[Output]) -> None:
+        stepped = False
         for topic, msg in outputs:
-            self.bus.publish(topic, msg)
+            self.bus.publish(camera.truth_topic(topic, self.config.perceive), msg)
+            stepped |= topic is SIM_EVENT
+        if stepped:  # a step ended: the camera shows where it left things
+            self._frame()
 
     def _resend_loop(self) -> None:
         while not self._stop.wait(self.config.resend_s):
