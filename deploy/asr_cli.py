@@ -3,7 +3,9 @@ and the language service's grammar for the --scene vocabulary (or a --grammar fi
 services composed here, without a bus. Prints the text heard (or why nothing was accepted);
 with --json one object with exactly the keys text, confidence and accepted. Exit 0 when
 accepted, 1 when refused, 2 on bad input (a missing or unreadable file, a bad grammar or
-model)."""
+model). --engine whisper|pocketsphinx|fused|vosk picks the recogniser; --json then also gives
+engine, confirm (true in the confirmation band: text is the sentence the robot would ask
+about) and alternatives (whisper, fused: the best sentences and their scores)."""
 
 from __future__ import annotations
 
@@ -49,9 +51,13 @@ def _run(args) -> int:
     heard = core.decode(samples)
     if args.json:
         print(json.dumps({"text": heard.text, "confidence": heard.confidence,
-                          "accepted": heard.accepted}))
+                          "accepted": heard.accepted, "engine": heard.engine,
+                          "confirm": heard.confirm,
+                          "alternatives": [list(a) for a in heard.alternatives]}))
     elif heard.accepted:
         print(heard.text)
+    elif heard.confirm:
+        print(f"(not sure: did you say \"{heard.text}\"? confidence {heard.confidence:.2f})")
     else:
         why = {"no_match": "no sentence of the grammar fits the audio",
                "low_confidence": "the best sentence of the grammar fits the audio poorly",
@@ -70,7 +76,8 @@ def register(subparsers) -> None:
                               description=__doc__)
     p.add_argument("--wav", required=True, help="a sound file (any rate, mono or stereo)")
     p.add_argument("--json", action="store_true",
-                   help="print one JSON object: text, confidence, accepted")
+                   help="print one JSON object: text, confidence, accepted, engine, confirm, "
+                        "alternatives")
     add_engine_args(p)
     p.add_argument("--log-level", default="WARNING")
     p.set_defaults(func=_run)

@@ -8,7 +8,8 @@ Rules it keeps:
 - No guessing: text that the grammar forced onto the audio is not passed on. An utterance is
   accepted only when the best path is a sentence of the grammar (not the garbage loop, not
   [unk]) and its acoustic score clears the configured bar (a higher one for strict words
-  such as "execute"; see utterance_score). A refused utterance has empty text.
+  such as "execute"; see utterance_score). A refused utterance has empty text, except in
+  the confirmation band (whisper, fused): not accepted, its text the sentence to ask about.
 - Deterministic: the stamp is the final chunk's stamp; the engine decodes the whole
   utterance at once, so the result depends on the audio alone (not on how it was chunked,
   nor on earlier utterances).
@@ -44,11 +45,16 @@ class Heard:
     stamp_ns: int
     turn: int
     reason: str = ""
-    """ok | no_match | garbage | unknown_word | not_in_grammar | low_confidence | no_grammar |
-    bad_audio | incomplete."""
+    """ok | confirm | no_match | garbage | unknown_word | not_in_grammar | low_confidence |
+    no_grammar | bad_audio | incomplete."""
     heard: str = ""
     """The best path's words even when refused (for logs and benchmarks, never published)."""
     seconds: float = 0.0
+    confirm: bool = False
+    """In the confirmation band: not accepted, and `text` is the sentence to ask about ("Did
+    you say: ...?"); it moves nothing until the user says yes."""
+    engine: str = ""
+    alternatives: tuple[tuple[str, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -56,6 +62,9 @@ class Verdict:
     accepted: bool
     confidence: float
     reason: str
+    confirm: bool = False
+    text: str | None = None
+    """fused: the sentence chosen (None: the decoded text)."""
 
 
 def judge(decoded: Decoded, config: AsrConfig, engine: str = "pocketsphinx",
@@ -64,8 +73,15 @@ def judge(decoded: Decoded, config: AsrConfig, engine: str = "pocketsphinx",
     automaton, when known: text that is not one of its sentences is refused. Vosk decodes any
     sequence of phrases; pocketsphinx, when no path reaches the grammar's end, returns the
     best partial path ("it are on the white"), which is not a sentence either."""
+    if engine == "fused":
+        return judge_fused(decoded, config, dfa)
     if not decoded.text:
         return Verdict(False, 0.0, "no_match")
+    if dfa is not None and not dfa.accepts(decoded.text.split()):
+        return Verdict(False, 0.0, "not_in_grammar")
+    if engine == "whisper":
+        return _banded(config.whisper_calibration(decoded.features), decoded.text,
+                       config.whisper_accept, config.whisper_confirm, config)
     if any(w.word.startswith("gbg_") for w in decoded.words):
         return Verdict(False, 0.0, "garbage")
     if any(w.word == "[unk]" for w in decoded.words):
@@ -84,6 +100,55 @@ def judge(decoded: Decoded, config: AsrConfig, engine: str = "pocketsphinx",
     confidence = 1.0 / (1.0 + math.exp(-(score - bar) / SCORE_SCALE))
     ok = score >= bar
     return Verdict(ok, round(confidence, 4), "ok" if ok else "low_confidence")
+
+
+def _banded(p: float, text: str, accept: float, confirm: float, config: AsrConfig,
+            chosen: str | None = None) -> Verdict:
+    """Accepted at `accept` (at strict_accept when a strict word is said), asked about
+    from `confirm`, refused below."""
+    if any(w in config.strict_words for w in text.split()):
+        accept = max(accept, config.strict_accept)
+    p = round(p, 4)
+    if p >= accept:
+        return Verdict(True, p, "ok", text=chosen)
+    if p >= confirm:
+        return Verdict(False, p, "confirm", confirm=True, text=chosen)
+    return Verdict(False, p, "low_confidence", text=chosen)
+
+
+def pocketsphinx_probability(decoded: Decoded, config: AsrConfig, dfa=None) -> float:
+    """pocketsphinx's result as a calibrated probability (0 when it is no sentence)."""
+    if not decoded.text or any(w.word.startswith("gbg_") for w in decoded.words):
+        return 0.0
+    if dfa is not None and not dfa.accepts(decoded.text.split()):
+        return 0.0
+    content = [w for w in decoded.words if not is_filler(w.word)]
+    return config.pocketsphinx_calibration((max(-20.0, utterance_score(content)),))
+
+
+def fused_features(p_s: float, s_text: str, p_w: float, w_text: str) -> tuple[str, tuple]:
+    """The sentence the fusion proposes (the engine more sure of its own) and the features
+    its confidence is computed from: each engine's log odds, signed by whether it said that
+    sentence, and whether the two agree."""
+    from .calibrate import logit
+
+    chosen = w_text if (p_w >= p_s or not s_text) else s_text
+    agree = 1.0 if s_text and s_text == w_text else 0.0
+    sw = 1.0 if w_text == chosen else -1.0
+    ss = 1.0 if s_text == chosen else -1.0
+    return chosen, (sw * logit(p_w), ss * logit(p_s), agree)
+
+
+def judge_fused(decoded: Decoded, config: AsrConfig, dfa=None) -> Verdict:
+    ps, wh = decoded.parts
+    p_s = pocketsphinx_probability(ps, config, dfa)
+    p_w = config.whisper_calibration(wh.features) if wh.text else 0.0
+    s_text = ps.text if p_s > 0 else ""
+    chosen, x = fused_features(p_s, s_text, p_w, wh.text)
+    if not chosen:
+        return Verdict(False, 0.0, "no_match", text="")
+    return _banded(config.fused_calibration(x), chosen, config.fused_accept,
+                   config.fused_confirm, config, chosen=chosen)
 
 
 def utterance_score(words) -> float:
@@ -207,15 +272,20 @@ class AsrCore:
         self.engine.feed(samples)
         decoded = self.engine.finish()
         verdict = judge(decoded, self.config, self.engine.name, getattr(self.engine, "dfa", None))
+        said = decoded.text if verdict.text is None else verdict.text
+        wh = decoded.parts[1] if decoded.parts else decoded
         heard = Heard(
-            text=decoded.text if verdict.accepted else "",
+            text=said if verdict.accepted or verdict.confirm else "",
             confidence=verdict.confidence,
             accepted=verdict.accepted,
             stamp_ns=stamp_ns,
             turn=turn,
             reason=verdict.reason,
-            heard=decoded.text,
+            heard=said,
             seconds=seconds,
+            confirm=verdict.confirm,
+            engine=self.engine.name,
+            alternatives=wh.alternatives,
         )
         log.info("heard turn=%d accepted=%s reason=%s confidence=%.3f seconds=%.2f text=%r "
                  "best_path=%r", turn, heard.accepted, heard.reason, heard.confidence, seconds,

@@ -51,7 +51,9 @@ class Word:
     """Last frame, inclusive."""
     score: float
     """pocketsphinx: mean log acoustic score per frame relative to the best senone (nats,
-    <= 0). Vosk: the word's posterior confidence in [0, 1]."""
+    <= 0). Vosk: the word's posterior confidence in [0, 1]. whisper: the mean, over the word's
+    tokens, of the token's log probability below the decoder's favourite (<= 0); its frames
+    are an even share of the utterance (Whisper does not time words here)."""
 
     @property
     def frames(self) -> int:
@@ -66,6 +68,12 @@ class Decoded:
     """Every word of the path in order, silences and fillers included."""
     frames: int = 0
     engine: str = ""
+    features: tuple[float, ...] = ()
+    """whisper: what its confidence is computed from (whisper.Feature.vector)."""
+    alternatives: tuple[tuple[str, float], ...] = ()
+    """whisper: the best sentences the search finished and their scores, best first."""
+    parts: tuple["Decoded", ...] = ()
+    """fused: each engine's own result (pocketsphinx, whisper)."""
 
 
 @dataclass(frozen=True)
@@ -390,3 +398,32 @@ class VoskEngine:
         text = " ".join(w.word for w in words if not is_filler(w.word))
         return Decoded(text=text, words=tuple(words), frames=self._samples * 100 // 16000,
                        engine=self.name)
+
+
+class FusedEngine:
+    """pocketsphinx and the grammar-held Whisper on the same audio; core.judge weighs the
+    two results (parts) by their calibrated confidences."""
+
+    name = "fused"
+
+    def __init__(self, pocketsphinx: "PocketsphinxEngine", whisper):
+        self.engines = (pocketsphinx, whisper)
+        self.dfa: fsg.Dfa | None = None
+
+    def set_grammar(self, jsgf_text: str, phrases: tuple[str, ...] = (),
+                    vocabulary: tuple[str, ...] = ()) -> Coverage:
+        covs = [e.set_grammar(jsgf_text, phrases, vocabulary) for e in self.engines]
+        self.dfa = self.engines[0].dfa
+        return covs[0]
+
+    def start(self) -> None:
+        for e in self.engines:
+            e.start()
+
+    def feed(self, samples: np.ndarray) -> None:
+        for e in self.engines:
+            e.feed(samples)
+
+    def finish(self) -> Decoded:
+        parts = tuple(e.finish() for e in self.engines)
+        return Decoded(text="", frames=parts[0].frames, engine=self.name, parts=parts)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from .config import AsrConfig
 from .core import AsrCore
-from .engines import Engine, EngineError, PocketsphinxEngine, VoskEngine
+from .engines import Engine, EngineError, FusedEngine, PocketsphinxEngine, VoskEngine
 
 log = logging.getLogger(__name__)
 
@@ -28,6 +28,21 @@ def build_engine(config: AsrConfig) -> Engine:
         if not config.vosk_model:
             raise EngineError("engine vosk needs --vosk-model PATH (a model directory)")
         return VoskEngine(config.vosk_model)
+    if config.engine == "whisper":
+        return whisper_engine(config)
+    if config.engine == "fused":
+        return FusedEngine(pocketsphinx_engine(config), whisper_engine(config))
+    return pocketsphinx_engine(config)
+
+
+def whisper_engine(config: AsrConfig):
+    from .whisper import WhisperEngine, WhisperModel
+
+    return WhisperEngine(WhisperModel(config.whisper_model, threads=config.whisper_threads),
+                         beam=config.whisper_beam, length_power=config.whisper_length_power)
+
+
+def pocketsphinx_engine(config: AsrConfig) -> PocketsphinxEngine:
     return PocketsphinxEngine(config.pocketsphinx_model, garbage_phones=config.garbage,
                               grammar_prob=config.garbage_entry,
                               garbage_loop=config.garbage_loop)
