@@ -95,20 +95,60 @@ OUT_OF_GRAMMAR: tuple[str, ...] = (
 )
 
 
+NEAR_MISS: tuple[str, ...] = (
+    "pick up the phone",
+    "put it in the bin",
+    "execute the order",
+    "select all files",
+    "pick up the kids from school",
+    "put it on my desk",
+    "move all the chairs to the corner",
+    "clear the browser history",
+    "cancel my subscription",
+    "it is behind the sofa",
+    "select all the text",
+    "put the kettle on",
+    "pick up some milk on the way home",
+    "apply the brakes",
+    "move the meeting to friday",
+    "they are late again",
+)
+"""Outside the grammar but sharing most words with commands (checked by tests/test_asr_voices.py)."""
+
+
 @dataclass(frozen=True)
 class Voice:
-    """A synthesized speaker: engine espeak (voice name, words per minute) or piper (speed
-    relative to normal)."""
+    """A synthesized speaker: engine espeak (voice name, words per minute, pitch 0-99), piper
+    (speed relative to normal), flite or festival (voice name, speed relative to normal); and
+    the room: the noise floor (dB full scale of the noise's RMS; None: NOISE, about -50 dB)
+    and a room-like reverberation (sox)."""
 
     engine: str
     voice: str | None
     speed: float
+    pitch: int = 50
+    noise_db: float | None = None
+    reverb: bool = False
 
     @property
     def label(self) -> str:
         if self.engine == "piper":
-            return f"piper joe x{self.speed:g}"
-        return f"espeak {self.voice} {self.speed:g}wpm"
+            out = f"piper joe x{self.speed:g}"
+        elif self.engine in ("flite", "festival"):
+            out = f"{self.engine} {self.voice} x{self.speed:g}"
+        else:
+            out = f"espeak {self.voice} {self.speed:g}wpm"
+        if self.pitch != 50:
+            out += f" pitch {self.pitch}"
+        if self.noise_db is not None:
+            out += f" noise {self.noise_db:g}dB"
+        if self.reverb:
+            out += " reverb"
+        return out
+
+    @property
+    def noise(self) -> float:
+        return NOISE if self.noise_db is None else 10 ** (self.noise_db / 20)
 
 
 ESPEAK_VOICES: tuple[Voice, ...] = (
@@ -150,6 +190,53 @@ def with_room(samples: np.ndarray, rate_hz: int, seed: int, noise: float = NOISE
     return to_int16(x)
 
 
+class _Festival:
+    """flite or festival's text2wave, a subprocess per text (test material only)."""
+
+    def __init__(self, engine: str, voice: str, speed: float):
+        self.engine, self.voice, self.speed = engine, voice, speed
+
+    def synthesize(self, text: str):
+        import subprocess
+        import tempfile
+        from pathlib import Path
+
+        import soundfile as sf
+
+        from services.tts.engines import Speech
+
+        with tempfile.TemporaryDirectory(prefix="voices-") as tmp:
+            src, out = Path(tmp) / "in.txt", Path(tmp) / "out.wav"
+            src.write_text(text + "\n", encoding="utf-8")
+            if self.engine == "flite":
+                cmd = ["flite", "-voice", self.voice, "--setf",
+                       f"duration_stretch={1 / self.speed:.3f}", "-f", str(src), "-o", str(out)]
+            else:
+                cmd = ["text2wave", "-eval", f"(voice_{self.voice})", "-eval",
+                       f"(Parameter.set 'Duration_Stretch {1 / self.speed:.3f})", "-o", str(out),
+                       str(src)]
+            subprocess.run(cmd, check=True, capture_output=True, timeout=60)
+            data, rate = sf.read(out, dtype="int16")
+        if data.ndim > 1:
+            data = data[:, 0]
+        return Speech(np.ascontiguousarray(data), int(rate))
+
+
+REVERB = ("reverb", "40", "50", "70", "100", "0", "0")
+"""sox: reverberance 40 %, HF damping 50 %, a room of 70 %, no pre-delay: a small room (sox -D:
+no dither, so the same text gives the same samples)."""
+
+
+def reverberate(samples: np.ndarray, rate_hz: int) -> np.ndarray:
+    import subprocess
+
+    raw = np.asarray(samples, dtype="<i2").tobytes()
+    fmt = ["-t", "raw", "-r", str(rate_hz), "-e", "signed", "-b", "16", "-c", "1"]
+    done = subprocess.run(["sox", "-D", *fmt, "-", *fmt, "-", *REVERB], input=raw,
+                          capture_output=True, check=True, timeout=60)
+    return np.frombuffer(done.stdout, dtype="<i2").copy()
+
+
 class Speaker:
     """Renders texts in the test voices; engines are built once and kept."""
 
@@ -157,14 +244,88 @@ class Speaker:
         self._engines: dict[Voice, object] = {}
 
     def engine(self, voice: Voice):
-        from services.tts.engines import build_engine
+        from services.tts.engines import EspeakEngine, build_engine
 
         if voice not in self._engines:
-            self._engines[voice] = build_engine(voice.engine, voice.voice, voice.speed)
+            if voice.engine in ("flite", "festival"):
+                self._engines[voice] = _Festival(voice.engine, voice.voice, voice.speed)
+            elif voice.engine == "espeak" and voice.pitch != 50:
+                self._engines[voice] = EspeakEngine(voice=voice.voice, speed=int(voice.speed),
+                                                    pitch=voice.pitch)
+            else:
+                self._engines[voice] = build_engine(voice.engine, voice.voice, voice.speed)
         return self._engines[voice]
 
     def render(self, text: str, voice: Voice = ESPEAK_VOICES[0], seed: int = 0,
-               noise: float = NOISE) -> np.ndarray:
+               noise: float | None = None) -> np.ndarray:
         speech = self.engine(voice).synthesize(text)
-        return with_room(speech.samples, speech.rate_hz, seed_of(text, voice.label, seed),
-                         noise=noise)
+        samples = speech.samples
+        if voice.reverb:
+            samples = reverberate(samples, speech.rate_hz)
+        return with_room(samples, speech.rate_hz, seed_of(text, voice.label, seed),
+                         noise=voice.noise if noise is None else noise)
+
+
+# ---- the voices the recognisers are tuned and measured on (tests/bench/tune_asr.py,
+# tests/bench/bench_asr_engines.py): none of them is one of ESPEAK_VOICES / PIPER_VOICES
+# above (pocketsphinx's thresholds were chosen on those).
+SPLIT_SEED = 17
+ESPEAK_BASES = ("en-us", "en-gb", "en-gb-scotland", "en-gb-x-gbclan", "en-gb-x-gbcwmd",
+                "en-gb-x-rp", "en-029", "en-us-nyc")
+ESPEAK_VARIANTS = ("", "+m1", "+m2", "+m4", "+m5", "+m7", "+f1", "+f2", "+f4", "+klatt")
+NOISE_DB = (None, -40.0, -30.0, -20.0)
+
+
+def voice_pool() -> tuple[Voice, ...]:
+    """Every English espeak-ng voice (each with two variants, at seeded speeds, pitches, noise
+    floors, one in four with reverberation), flite's and festival's English voices, piper joe
+    at three speeds (the piper speeds of ESPEAK_VOICES' neighbours: 0.9, 1.1)."""
+    import random
+
+    rng = random.Random(SPLIT_SEED)
+    pool: list[Voice] = []
+    for base in ESPEAK_BASES:
+        for variant in rng.sample(ESPEAK_VARIANTS, 2):
+            pool.append(Voice("espeak", base + variant, rng.choice((130, 150, 175, 195)),
+                              pitch=rng.choice((30, 40, 60, 70)), noise_db=rng.choice(NOISE_DB),
+                              reverb=rng.random() < 0.25))
+    for name in ("kal", "kal16", "awb", "rms", "slt"):
+        pool.append(Voice("flite", name, rng.choice((0.9, 1.0, 1.1)),
+                          noise_db=rng.choice(NOISE_DB), reverb=rng.random() < 0.25))
+    for name in ("kal_diphone", "ked_diphone", "cmu_us_slt_arctic_hts"):
+        pool.append(Voice("festival", name, rng.choice((0.9, 1.0, 1.1)),
+                          noise_db=rng.choice(NOISE_DB), reverb=rng.random() < 0.25))
+    for speed in (0.9, 1.1):
+        pool.append(Voice("piper", None, speed, noise_db=rng.choice(NOISE_DB),
+                          reverb=rng.random() < 0.25))
+    known = set(ESPEAK_VOICES + PIPER_VOICES)
+    return tuple(v for v in pool if v not in known)
+
+
+def split_voices() -> tuple[tuple[Voice, ...], tuple[Voice, ...]]:
+    """(tuning, test): the pool split once by SPLIT_SEED, half and half, each engine's voices
+    split on their own so both halves hold every kind."""
+    import random
+
+    rng = random.Random(SPLIT_SEED + 1)
+    tuning, test = [], []
+    pool = voice_pool()
+    for engine in ("espeak", "flite", "festival", "piper"):
+        group = [v for v in pool if v.engine == engine]
+        rng.shuffle(group)
+        half = (len(group) + 1) // 2
+        tuning += group[:half]
+        test += group[half:]
+    return tuple(tuning), tuple(test)
+
+
+def sentences_for(voice: Voice, commands: int = 12, near: int = 3, other: int = 3
+                  ) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]:
+    """(commands, near misses, other out-of-grammar sentences) a voice says: seeded by the
+    voice, so every voice says its own sample and the same one every run."""
+    import random
+
+    rng = random.Random(seed_of("sentences", voice.label, SPLIT_SEED))
+    others = tuple(t for t in OUT_OF_GRAMMAR if t not in NEAR_MISS)
+    return (tuple(rng.sample(COMMANDS, commands)), tuple(rng.sample(NEAR_MISS, near)),
+            tuple(rng.sample(others, other)))

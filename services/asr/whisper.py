@@ -194,6 +194,22 @@ class Feature:
         return (self.mean_gap, self.worst_gap, min(self.margin, 10.0), self.mean_logp)
 
 
+def pick(candidates, length_power: float, seconds: float = 0.0):
+    """The best of the finished sentences (text, log probability, tokens, mean gap, worst
+    gap) under a length prior -> (text, Feature, the five best (text, score))."""
+    scored: dict[str, tuple] = {}
+    for text, logp, n, mean_gap, worst_gap in candidates:
+        score = logp / n ** length_power
+        if text not in scored or score > scored[text][0]:
+            scored[text] = (score, n, mean_gap, worst_gap)
+    ranked = sorted(scored.items(), key=lambda kv: (-kv[1][0], kv[0]))
+    text, (score, n, mean_gap, worst_gap) = ranked[0]
+    margin = score - ranked[1][1][0] if len(ranked) > 1 else 30.0
+    feature = Feature(mean_gap=mean_gap, worst_gap=worst_gap, margin=margin, tokens=n - 1,
+                      words=len(text.split()), seconds=seconds, mean_logp=score)
+    return text, feature, tuple((t, round(v[0], 3)) for t, v in ranked[:5])
+
+
 class WhisperEngine:
     """Engine protocol (engines.py). beam: live hypotheses kept per step; length_power and
     max_rate: the length prior (see search and rank)."""
@@ -214,6 +230,9 @@ class WhisperEngine:
         self._cache: dict[str, tuple] = {}
         self.last: Feature | None = None
         self.alternatives: tuple[tuple[str, float], ...] = ()
+        self.candidates: tuple = ()
+        """The last utterance's finished sentences: (text, log probability with the end,
+        tokens with the end, mean gap, worst gap); tune_asr re-ranks them offline."""
 
     # ---- grammar
     def set_grammar(self, jsgf_text: str, phrases: tuple[str, ...] = (),
@@ -285,7 +304,7 @@ class WhisperEngine:
         self._open = False
         frames = len(audio) // 160
         if len(audio) < 1600:
-            self.last, self.alternatives = None, ()
+            self.last, self.alternatives, self.candidates = None, (), ()
             return Decoded(text="", frames=frames, engine=self.name)
         speech = speech_seconds(audio)
         finished = self.search(self.m.encode(audio), speech)
@@ -333,21 +352,14 @@ class WhisperEngine:
 
     def _result(self, finished, frames: int, seconds: float) -> Decoded:
         if not finished:
-            self.last, self.alternatives = None, ()
+            self.last, self.alternatives, self.candidates = None, (), ()
             return Decoded(text="", frames=frames, engine=self.name)
-        seen: dict[str, float] = {}
-        for total, h, _ in finished:
-            text = " ".join(h.words)
-            if text not in seen:
-                seen[text] = total
-        ranked = sorted(seen.items(), key=lambda kv: (-kv[1], kv[0]))
-        total, best, end = finished[0]
-        margin = ranked[0][1] - ranked[1][1] if len(ranked) > 1 else 30.0
-        gaps = best.gaps
-        self.last = Feature(mean_gap=sum(gaps) / len(gaps), worst_gap=min(gaps), margin=margin,
-                            tokens=len(best.tokens), words=len(best.words), seconds=seconds,
-                            mean_logp=total)
-        self.alternatives = tuple((t, round(s, 3)) for t, s in ranked[:5])
+        self.candidates = tuple(
+            (" ".join(h.words), total * (len(h.tokens) + 1) ** self.length_power,
+             len(h.tokens) + 1, sum(h.gaps) / len(h.gaps), min(h.gaps))
+            for total, h, _ in finished)
+        text, self.last, self.alternatives = pick(self.candidates, self.length_power, seconds)
+        best = next(h for _, h, _ in finished if " ".join(h.words) == text)
         # Per word: the mean log probability of its tokens (nats a token).
         words, start = [], 0
         span = max(1, frames) / max(1, len(best.words))

@@ -26,6 +26,7 @@ from services.language.grammar import Grammar, SyntaxFailure
 from services.language.lexicon import NEWWORD, PROPERTY, Lexicon, normalize
 from services.language.semantics import Reader, Unsupported
 from services.language.speech import speech_grammar
+from services.language.confirm import Confirmation
 from shared.messages import (
     Command, Header, ParsedCommand, PropertyWord, SceneObject, SceneState, SpeechGrammar,
     Utterance, Vocabulary,
@@ -67,6 +68,7 @@ class LanguageCore:
         self.lexicon = self._build_lexicon()
         self.examples = self._examples()
         self._speech: SpeechExport | None = None
+        self.confirmation = Confirmation()
 
     # ---- utterances
     def understand(self, text: str, accepted: bool = True) -> Understanding:
@@ -79,6 +81,13 @@ class LanguageCore:
                 self.examples[0]), error="not_understood")
 
     def parsed(self, utterance: Utterance, header: Header) -> ParsedCommand:
+        # "Did you say ...?" (services/language/confirm.py): a sentence the recogniser was
+        # unsure of is asked about, and read only after a yes.
+        step = self.confirmation.step(utterance)
+        if step.utterance is None:
+            return ParsedCommand(header=header, utterance=utterance.text[: self.config.max_chars],
+                                 turn=utterance.turn, ok=False, reply=step.reply, error=step.error)
+        utterance = step.utterance
         u = self.understand(utterance.text, utterance.accepted)
         text = utterance.text
         if len(text) > self.config.max_chars:
