@@ -58,12 +58,12 @@ class Driver:
         self.heard: list[m.Utterance] = []
         if not text:
             from deploy.talk import Talker
-            from deploy.voices import PIPER_VOICES
+            from deploy.voices import demo_voices
 
-            # the user's voice: piper's, the clearest for the recogniser (README: Speech);
-            # the robot answers in espeak-ng's. A line the robot did not catch is said again,
-            # slower, as a person would.
-            self._talkers = [Talker(bus, voice=v) for v in (PIPER_VOICES[0], PIPER_VOICES[1])]
+            # the user's voice: an espeak-ng voice the recognisers were not tuned on
+            # (deploy/voices.demo_voices); the robot answers in espeak-ng's default. A line the
+            # robot did not catch is said again, slower, as a person would.
+            self._talkers = [Talker(bus, voice=v) for v in demo_voices()]
 
     def say(self, line: str, echo=lambda text: None) -> m.Reply:
         reply = self._say_once(line, 0)
@@ -71,6 +71,16 @@ class Driver:
             echo(f"robot: {reply.text}")
             echo(f"user:  {line} (again, slower)")
             reply = self._say_once(line, 1)
+        if not self.text and reply.text.startswith("Did you say: "):
+            # the recogniser's confirmation band: yes when it heard the line, else no and again
+            echo(f"robot: {reply.text}")
+            right = reply.text.removeprefix("Did you say: ").rstrip("?") == " ".join(line.split())
+            echo(f"user:  {'yes' if right else 'no'}")
+            reply = self._say_once("yes" if right else "no", 0)
+            if not right:
+                echo(f"robot: {reply.text}")
+                echo(f"user:  {line} (again, slower)")
+                reply = self._say_once(line, 1)
         return reply
 
     def _say_once(self, line: str, voice: int) -> m.Reply:

@@ -10,6 +10,7 @@ cd "$(dirname "$0")/.."
 APT_PACKAGES=(
   swi-prolog-nox          # the reasoner's Prolog (pyswip)
   espeak-ng sox           # speech out, test audio
+  flite festival festvox-kallpc16k festvox-kdlpc16k festvox-us-slt-hts   # more test voices (deploy/voices.py)
   libsndfile1 libportaudio2
   libegl1 libegl-mesa0 libgl1 libglx-mesa0 libosmesa6   # headless MuJoCo rendering
   docker-compose          # validates compose.yaml offline; runs it in the container test

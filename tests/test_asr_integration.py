@@ -151,3 +151,24 @@ def test_asr_cli_json_on_sound_files(tmp_path):
 def test_microphone_service_starts_and_listens(procs, bus):
     procs.service("asr", "--mic")
     wait_alive(bus, {"asr"})
+
+
+@pytest.mark.timeout(300)
+def test_asr_service_with_the_fused_engine(procs, bus):
+    """The fused engine (pocketsphinx and the grammar-held Whisper) as the service: a command
+    comes back as itself (accepted, or in the confirmation band: not accepted, its text the
+    sentence to ask about); a sentence outside the grammar is never accepted."""
+    procs.service("language", "--scene", str(PAPER_SCENE))
+    wait_alive(bus, {"language"})
+    asr = procs.service("asr", "--engine", "fused")
+    wait_alive(bus, {"asr"}, timeout=120)
+    talker = Talker(bus)
+    try:
+        heard = talker.say("put it in hole three", turn=1, stamp_ns=1_000_000_000, timeout=120)
+        assert heard.text == "put it in hole three" and heard.turn == 1
+        assert heard.accepted or 0.0 < heard.confidence < 1.0
+        heard = talker.say("what time is it", turn=2, stamp_ns=9_000_000_000, timeout=120)
+        assert not heard.accepted
+    finally:
+        talker.close()
+    assert asr.poll() is None, Path(asr.log_path).read_text()
