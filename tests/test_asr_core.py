@@ -259,7 +259,7 @@ def test_config_file_flags_and_problems(tmp_path):
     with pytest.raises(ConfigError, match="min_score"):
         load_config(min_score=3.0)
     with pytest.raises(ConfigError, match="engine"):
-        load_config(engine="whisper")
+        load_config(engine="kaldi")
     with pytest.raises(ConfigError, match="not a file"):
         load_config(grammar=str(tmp_path / "none.jsgf"))
 

@@ -127,16 +127,16 @@ def pocketsphinx_probability(decoded: Decoded, config: AsrConfig, dfa=None) -> f
 
 
 def fused_features(p_s: float, s_text: str, p_w: float, w_text: str) -> tuple[str, tuple]:
-    """The sentence the fusion proposes (the engine more sure of its own) and the features
-    its confidence is computed from: each engine's log odds, signed by whether it said that
-    sentence, and whether the two agree."""
+    """The sentence the fusion proposes and the features its confidence is computed from.
+    Whisper's sentence when it has one (it is the better engine on the tuning voices, and
+    pocketsphinx's own scores are not comparable across voices), else pocketsphinx's. The
+    features: Whisper's log odds for it, whether pocketsphinx said the same, and then
+    pocketsphinx's log odds (0 when it did not)."""
     from .calibrate import logit
 
-    chosen = w_text if (p_w >= p_s or not s_text) else s_text
-    agree = 1.0 if s_text and s_text == w_text else 0.0
-    sw = 1.0 if w_text == chosen else -1.0
-    ss = 1.0 if s_text == chosen else -1.0
-    return chosen, (sw * logit(p_w), ss * logit(p_s), agree)
+    chosen = w_text or s_text
+    agree = 1.0 if s_text and s_text == chosen else 0.0
+    return chosen, (logit(p_w) if w_text == chosen else -8.0, agree, agree * logit(p_s))
 
 
 def judge_fused(decoded: Decoded, config: AsrConfig, dfa=None) -> Verdict:

@@ -8,8 +8,8 @@
   command of it" (out-of-grammar sentences: never right);
 - the thresholds: accept at the lowest probability where, on the tuning voices, no
   out-of-grammar sentence and at most 0.5 % of the utterances would be accepted wrongly; ask
-  ("Did you say ...?") down to the lowest probability where what is asked about is still right
-  at least half the time; strict words (execute) only above every wrong sentence's
+  ("Did you say ...?") down to where asking gains most (a right sentence asked about counts
+  one, a wrong one minus one: the user says no and repeats); strict words (execute) only above every wrong sentence's
   probability.
 
     .venv/bin/python -m tests.bench.tune_asr [--write] [--cache FILE.pkl]
@@ -28,7 +28,7 @@ from pathlib import Path
 
 POWERS = (0.5, 0.75, 1.0, 1.25)
 MAX_WRONG = 0.005
-GRID = tuple(round(0.30 + 0.005 * i, 3) for i in range(140))
+GRID = tuple(round(0.05 + 0.005 * i, 3) for i in range(190))
 
 
 def right_of(meaning):
@@ -51,12 +51,13 @@ def choose_thresholds(probs, labels, oog, strict) -> dict:
         if bad_oog == 0 and wrong <= MAX_WRONG * n:
             accept = t
             break
-    confirm = accept
+    # ask down to where asking gains most: each right sentence in the band a command heard
+    # after a yes, each wrong one a "no" and the command again (one for one)
+    best, confirm = 0, accept
     for t in sorted((g for g in GRID if g < accept), reverse=True):
-        band = [y for p, y in zip(probs, labels) if t <= p < accept]
-        if band and sum(band) / len(band) < 0.5:
-            break
-        confirm = t
+        gain = sum(1 if y else -1 for p, y in zip(probs, labels) if t <= p < accept)
+        if gain > best:
+            best, confirm = gain, t
     worst = max([p for p, y in zip(probs, labels) if not y] + [0.0])
     return {"accept": accept, "confirm": confirm,
             "strict": round(min(0.999, max(accept, worst + 0.001)), 3)}
