@@ -67,7 +67,7 @@ class Driver:
 
     def say(self, line: str, echo=lambda text: None) -> m.Reply:
         reply = self._say_once(line, 0)
-        if not self.text and reply.kind == "not_caught":
+        if not self.text and reply.kind == "not_caught" and not reply.text.startswith("Did you say: "):
             echo(f"robot: {reply.text}")
             echo(f"user:  {line} (again, slower)")
             reply = self._say_once(line, 1)

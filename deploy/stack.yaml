@@ -13,7 +13,7 @@ services:
   recorder:
     args: [--out, "{record}", --scene, "{scene}"]
   asr:
-    args: [--scene, "{scene}"]
+    args: [--scene, "{scene}", --engine, fused]
   language:
     args: [--scene, "{scene}"]
   spatial:

@@ -26,7 +26,7 @@ def core():
 
 def test_band_then_yes_reads_the_held_sentence(core):
     asked = core.parsed(u("put it in hole three", accepted=False, turn=4), H)
-    assert (asked.ok, asked.error, asked.reply) == (False, "confirm", question("put it in hole three"))
+    assert (asked.ok, asked.error, asked.reply) == (False, "not_caught", question("put it in hole three"))
     assert asked.command is None and not asked.goals
     done = core.parsed(u("yes", turn=5), H)
     assert done.ok and done.turn == 5 and done.utterance == "put it in hole three"
@@ -36,7 +36,7 @@ def test_band_then_yes_reads_the_held_sentence(core):
 def test_band_then_no_asks_again_and_nothing_is_read(core):
     core.parsed(u("execute", accepted=False), H)
     no = core.parsed(u("no", turn=2), H)
-    assert (no.ok, no.error, no.reply) == (False, "confirm_declined", AGAIN)
+    assert (no.ok, no.error, no.reply) == (False, "not_caught", AGAIN)
     # the held sentence is gone: a later yes is an answer of its own, not the execute
     later = core.parsed(u("yes", turn=3), H)
     assert later.utterance == "yes"

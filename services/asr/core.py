@@ -289,7 +289,7 @@ class AsrCore:
         )
         log.info("heard turn=%d accepted=%s reason=%s confidence=%.3f seconds=%.2f text=%r "
                  "best_path=%r", turn, heard.accepted, heard.reason, heard.confidence, seconds,
-                 heard.text, decoded.text)
+                 heard.text, said)
         return heard
 
     def _refuse(self, stamp_ns: int, turn: int, reason: str, why: str) -> Heard:

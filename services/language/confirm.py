@@ -25,7 +25,8 @@ class Step:
     """What to read now (the held sentence after a yes), or None: say `reply` only."""
     reply: str = ""
     error: str = ""
-    """confirm (a question asked) | confirm_declined (the user said no)."""
+    """The ParsedCommand's error: not_caught (shared.messages.ParseError) both for the
+    question and after a no: the sentence was not caught for sure; the reply says which."""
 
 
 class Confirmation:
@@ -36,12 +37,12 @@ class Confirmation:
         pending, self.pending = self.pending, None
         if not u.accepted and u.text.strip():
             self.pending = " ".join(u.text.split())
-            return Step(None, question(self.pending), "confirm")
+            return Step(None, question(self.pending), "not_caught")
         if pending is not None and u.accepted:
             said = " ".join(u.text.lower().split())
             if said == YES:
                 return Step(Utterance(header=u.header, text=pending, confidence=u.confidence,
                                       accepted=True, turn=u.turn))
             if said == NO:
-                return Step(None, AGAIN, "confirm_declined")
+                return Step(None, AGAIN, "not_caught")
         return Step(u)
