@@ -74,7 +74,8 @@ class Driver:
         if not self.text and reply.text.startswith("Did you say: "):
             # the recogniser's confirmation band: yes when it heard the line, else no and again
             echo(f"robot: {reply.text}")
-            right = reply.text.removeprefix("Did you say: ").rstrip("?") == " ".join(line.split())
+            plain = lambda t: " ".join(t.lower().replace(".", " ").replace(",", " ").split())
+            right = plain(reply.text.removeprefix("Did you say: ").rstrip("?")) == plain(line)
             echo(f"user:  {'yes' if right else 'no'}")
             reply = self._say_once("yes" if right else "no", 0)
             if not right:

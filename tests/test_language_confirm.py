@@ -66,3 +66,17 @@ def test_without_a_band_nothing_changes(core):
         step = Confirmation().step(u(text))
         assert step.utterance == u(text) and not step.reply
     assert core.parsed(u("", accepted=False), H).error == "not_caught"
+
+
+def test_an_answer_in_the_band_answers_but_never_runs_execute():
+    c = Confirmation()
+    c.step(u("put it in hole four", accepted=False))
+    assert c.step(u("yes", accepted=False)).utterance.text == "put it in hole four"
+    c.step(u("put it in hole four", accepted=False))
+    assert c.step(u("no", accepted=False)).reply == AGAIN
+    c.step(u("execute", accepted=False))
+    again = c.step(u("yes", accepted=False))
+    assert again.utterance is None and again.reply == question("execute")
+    assert c.step(u("yes")).utterance.text == "execute"  # an accepted yes runs it
+    # without a question, a "yes" in the band is a sentence to ask about like any other
+    assert Confirmation().step(u("yes", accepted=False)).reply == question("yes")

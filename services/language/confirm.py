@@ -2,6 +2,8 @@
 not accepted but carries text is a sentence it is unsure of). The language asks about it and
 holds it; the next utterance decides: "yes" makes it the command (nothing of it acts before),
 "no" drops it and asks for the command again, anything else drops it and is read as itself.
+A "yes" or "no" that is itself in the band answers the question (a yes, though, not for a
+sentence holding "execute": that is asked again).
 Typed text (TEXT_IN) is always accepted, so it never asks. Pure: utterances in, what to read
 or say out."""
 
@@ -30,16 +32,29 @@ class Step:
 
 
 class Confirmation:
-    def __init__(self) -> None:
+    """strict: words a sentence is read for only after a yes the recogniser accepted."""
+
+    def __init__(self, strict: tuple[str, ...] = ("execute",)) -> None:
         self.pending: str | None = None
+        self.strict = strict
 
     def step(self, u: Utterance) -> Step:
         pending, self.pending = self.pending, None
+        said = " ".join(u.text.lower().split())
+        if pending is not None and not u.accepted and said in (YES, NO):
+            # the answer itself in the band: a no is taken (it moves nothing); a yes is taken
+            # unless the held sentence holds a strict word (execute), which is asked again
+            if said == NO:
+                return Step(None, AGAIN, "not_caught")
+            if not set(pending.split()) & set(self.strict):
+                return Step(Utterance(header=u.header, text=pending, confidence=u.confidence,
+                                      accepted=True, turn=u.turn))
+            self.pending = pending
+            return Step(None, question(pending), "not_caught")
         if not u.accepted and u.text.strip():
             self.pending = " ".join(u.text.split())
             return Step(None, question(self.pending), "not_caught")
         if pending is not None and u.accepted:
-            said = " ".join(u.text.lower().split())
             if said == YES:
                 return Step(Utterance(header=u.header, text=pending, confidence=u.confidence,
                                       accepted=True, turn=u.turn))
