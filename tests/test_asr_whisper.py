@@ -158,13 +158,27 @@ def test_text_outside_the_grammar_is_refused_whatever_the_confidence():
 
 def test_fusion_agreement_and_disagreement():
     chosen, x = fused_features(0.9, "cancel", 0.8, "cancel")
-    assert chosen == "cancel" and x[2] == 1.0 and x[0] > 0 and x[1] > 0
-    chosen, x = fused_features(0.3, "put it in hole one", 0.8, "put it in hole four")
-    assert chosen == "put it in hole four" and x[2] == 0.0 and x[0] > 0 and x[1] > 0
-    chosen, x = fused_features(0.9, "put it in hole one", 0.6, "put it in hole four")
-    assert chosen == "put it in hole one" and x[0] < 0
-    chosen, _ = fused_features(0.0, "", 0.4, "execute")
-    assert chosen == "execute"
+    assert chosen == "cancel" and x == (pytest.approx(logit(0.8)), 1.0, pytest.approx(logit(0.9)))
+    # disagreement: Whisper's sentence, pocketsphinx's score does not count for it
+    chosen, x = fused_features(0.95, "put it in hole one", 0.6, "put it in hole four")
+    assert chosen == "put it in hole four" and x[1:] == (0.0, 0.0)
+    # Whisper heard nothing: pocketsphinx's sentence, with nothing from Whisper for it
+    chosen, x = fused_features(0.7, "execute", 0.0, "")
+    assert chosen == "execute" and x[0] == -8.0 and x[1] == 1.0
+
+
+def test_fused_judge_bands_like_whisper():
+    from services.asr.calibrate import Logistic as L
+
+    config = AsrConfig(fused_calibration=L((0.0, 0.0, 0.0), logit(0.7, 30)),
+                       whisper_calibration=L((0.0, 0.0, 0.0, 0.0), 0.0),
+                       fused_accept=0.9, fused_confirm=0.5)
+    ps = Decoded(text="cancel", words=(Word("cancel", 0, 40, -2.0),), engine="pocketsphinx")
+    fused = Decoded(text="", engine="fused", parts=(ps, whisper_decoded("cancel")))
+    v = judge(fused, config, "fused")
+    assert (v.accepted, v.confirm, v.text) == (False, True, "cancel")
+    empty = Decoded(text="", engine="fused", parts=(Decoded(text=""), Decoded(text="")))
+    assert judge(empty, config, "fused").reason == "no_match"
 
 
 def test_calibration_fit_recovers_a_logistic():
