@@ -58,12 +58,13 @@ class Driver:
         self.heard: list[m.Utterance] = []
         if not text:
             from deploy.talk import Talker
-            from deploy.voices import demo_voices
+            from deploy.voices import PIPER_VOICES
 
-            # the user's voice: an espeak-ng voice the recognisers were not tuned on
-            # (deploy/voices.demo_voices); the robot answers in espeak-ng's default. A line the
-            # robot did not catch is said again, slower, as a person would.
-            self._talkers = [Talker(bus, voice=v) for v in demo_voices()]
+            # the user's voice: piper's, the clearest for the recogniser (README: Speech);
+            # the robot answers in espeak-ng's. A line the robot did not catch is said again,
+            # slower, as a person would; "Did you say ...?" (the fused or whisper engine's
+            # confirmation band) is answered yes or no.
+            self._talkers = [Talker(bus, voice=v) for v in (PIPER_VOICES[0], PIPER_VOICES[1])]
 
     def say(self, line: str, echo=lambda text: None) -> m.Reply:
         reply = self._say_once(line, 0)

@@ -13,7 +13,7 @@ services:
   recorder:
     args: [--out, "{record}", --scene, "{scene}"]
   asr:
-    args: [--scene, "{scene}", --engine, fused]
+    args: [--scene, "{scene}"]
   language:
     args: [--scene, "{scene}"]
   spatial:

@@ -330,11 +330,3 @@ def sentences_for(voice: Voice, commands: int = 12, near: int = 3, other: int = 
     return (tuple(rng.sample(COMMANDS, commands)), tuple(rng.sample(NEAR_MISS, near)),
             tuple(rng.sample(others, other)))
 
-
-def demo_voices() -> tuple[Voice, Voice]:
-    """The voice `make demo` speaks the user's lines in: an espeak-ng voice of the test half
-    (neither piper nor tuned on), the first there in a quiet room; and the same voice slower,
-    for a line said again."""
-    _, test = split_voices()
-    v = next(v for v in test if v.engine == "espeak" and v.noise_db is None and not v.reverb)
-    return v, Voice(v.engine, v.voice, round(v.speed * 0.8), v.pitch)

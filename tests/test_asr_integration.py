@@ -123,7 +123,8 @@ def test_asr_cli_json_on_sound_files(tmp_path):
     run = run_cli("--wav", str(stereo), "--json")
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
-    assert list(out) == ["text", "confidence", "accepted"]
+    assert list(out)[:3] == ["text", "confidence", "accepted"]
+    assert set(out) == {"text", "confidence", "accepted", "engine", "confirm", "alternatives"}
     assert out["text"] == "apply selection" and out["accepted"] is True
     assert 0.5 <= out["confidence"] <= 1
 

@@ -94,7 +94,10 @@ def test_cli_with_vosk(tmp_path):
                           "--engine", "vosk", "--vosk-model", str(model), "--grammar",
                           str(grammar)], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
-    assert json.loads(run.stdout) == {"text": "왼쪽", "confidence": 1.0, "accepted": True}
+    out = json.loads(run.stdout)
+    assert {k: out[k] for k in ("text", "confidence", "accepted")} == {
+        "text": "왼쪽", "confidence": 1.0, "accepted": True}
+    assert (out["engine"], out["confirm"]) == ("vosk", False)
 
 
 @pytest.fixture(scope="module")
