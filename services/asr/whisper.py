@@ -11,14 +11,19 @@ How one utterance is decoded:
   state, so words that share tokens share their prefix). Each step asks the decoder once, for
   all live hypotheses together, for the next token's log probability after each prefix; a
   hypothesis at a final state may end (the probability of the end of text or of a full stop).
-- A sentence's score is its tokens' log probability plus a bonus per word (the length prior:
-  without it short commands lose to long sentences that explain the same audio; tuned on the
-  tuning voices, see config.py).
+- Live hypotheses all hold as many tokens and are ranked by log probability; a finished
+  sentence by its log probability (the end included) over its token count to the power
+  length_power (the length prior: with the plain sum, "yes" beats every long command; chosen
+  on the tuning voices, tuned.json). None grows past what the speech's duration can hold.
 - What the confidence is made of (Feature): the mean and the worst, over the sentence's
   tokens, of how far each token's log probability is below the decoder's favourite token at
-  that place (speech outside the grammar makes the decoder want other words), and the margin
-  to the best other sentence the beam finished. core.judge turns them into a calibrated
-  probability.
+  that place (speech outside the grammar makes the decoder want other words), the margin to
+  the best other sentence the beam finished, and its score. core.judge turns them into a
+  calibrated probability.
+
+Speed: CTranslate2's Whisper API has no incremental decoder, so each step re-decodes every
+live prefix and computes the vocabulary's logits for each of its tokens; a sentence of n
+tokens costs n calls (README: Speech, for the measured times).
 
 Determinism: features, batch order and the beam's ties depend on the audio alone; the decoder
 runs with fixed threads on the CPU, so the same audio gives the same sentence and scores.
@@ -360,7 +365,7 @@ class WhisperEngine:
             for total, h, _ in finished)
         text, self.last, self.alternatives = pick(self.candidates, self.length_power, seconds)
         best = next(h for _, h, _ in finished if " ".join(h.words) == text)
-        # Per word: the mean log probability of its tokens (nats a token).
+        # Per word: the mean of its tokens' gaps below the decoder's favourite (nats a token).
         words, start = [], 0
         span = max(1, frames) / max(1, len(best.words))
         for i, (w, e) in enumerate(zip(best.words, best.word_ends)):
