@@ -62,15 +62,27 @@ class Driver:
 
             # the user's voice: piper's, the clearest for the recogniser (README: Speech);
             # the robot answers in espeak-ng's. A line the robot did not catch is said again,
-            # slower, as a person would.
+            # slower, as a person would; "Did you say ...?" (the fused or whisper engine's
+            # confirmation band) is answered yes or no.
             self._talkers = [Talker(bus, voice=v) for v in (PIPER_VOICES[0], PIPER_VOICES[1])]
 
     def say(self, line: str, echo=lambda text: None) -> m.Reply:
         reply = self._say_once(line, 0)
-        if not self.text and reply.kind == "not_caught":
+        if not self.text and reply.kind == "not_caught" and not reply.text.startswith("Did you say: "):
             echo(f"robot: {reply.text}")
             echo(f"user:  {line} (again, slower)")
             reply = self._say_once(line, 1)
+        if not self.text and reply.text.startswith("Did you say: "):
+            # the recogniser's confirmation band: yes when it heard the line, else no and again
+            echo(f"robot: {reply.text}")
+            plain = lambda t: " ".join(t.lower().replace(".", " ").replace(",", " ").split())
+            right = plain(reply.text.removeprefix("Did you say: ").rstrip("?")) == plain(line)
+            echo(f"user:  {'yes' if right else 'no'}")
+            reply = self._say_once("yes" if right else "no", 0)
+            if not right:
+                echo(f"robot: {reply.text}")
+                echo(f"user:  {line} (again, slower)")
+                reply = self._say_once(line, 1)
         return reply
 
     def _say_once(self, line: str, voice: int) -> m.Reply:
