@@ -113,6 +113,23 @@ def plant(tmp_path):
     p.close()
 
 
+def wait_gone(bus, names: set[str], timeout: float) -> None:
+    """Block until none of the named services holds a liveliness token any more."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        still = set()
+        for name in names:
+            try:
+                wait_alive(bus, {name}, timeout=0.5)  # a token held is reported at once
+                still.add(name)
+            except TimeoutError:
+                pass
+        if not still:
+            return
+        time.sleep(0.2)
+    raise TimeoutError(f"still alive after {timeout:.0f} s: {', '.join(sorted(still))}")
+
+
 def say(conv: Conversation, turn: dialogues.Turn) -> m.Reply:
     reply = conv.say(turn.user)
     assert reply.kind != "lost_contact", reply.text
@@ -201,6 +218,9 @@ def test_a_host_killed_and_restarted_goes_on_from_its_state(plant):
         say(conv, t)
     killed = plant.hosts.kill("h2")  # the supervisor and sim, motion, reasoning
     assert len(killed) >= 4
+    # the router drops the dead sessions' tokens when it notices them gone: until then
+    # wait_alive below could be answered by the killed processes' tokens
+    wait_gone(plant.bus, set(PLACES["h2"].split(",")), timeout=60)
     t0 = time.monotonic()
     plant.up("h2", resume=True)
     wait_alive(plant.bus, EVERYONE, timeout=120)
