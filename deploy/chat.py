@@ -55,8 +55,10 @@ class Conversation:
     published (the reasoner's kinds are in shared/messages.py)."""
 
     def __init__(self, bus, live: bool, timeout: float = 300.0, patience: float = 120.0,
-                 late: float = LATE_S):
+                 late: float = LATE_S, perceive: bool = False):
         self.bus = bus
+        self.perceive = perceive
+        """The stack runs on what its camera sees: an edit gets the sim's answer only."""
         self.late = late
         self.live = live
         self.timeout = timeout
@@ -138,7 +140,7 @@ class Conversation:
             result = self.bus.request(m.SCENE_EDIT, edit, 10.0)
         except (BusError, BusTimeout) as exc:
             raise TimeoutError(f"no sim answers scene edits ({exc})") from None
-        if not result.ok:
+        if not result.ok or self.perceive:  # perceived: the dialogue learns it from the camera
             return result, None
         deadline = time.monotonic() + (self.timeout if self.live else 0.0)
         while edit_id not in self._edit_replies:
@@ -247,7 +249,7 @@ def _chat(args) -> int:
                 print(problem, file=sys.stderr)
             return 2
         bus = stack.client
-    conv = Conversation(bus, live=bool(args.connect))
+    conv = Conversation(bus, live=bool(args.connect), perceive=args.perceive)
     try:
         for line in sys.stdin:
             text = line.rstrip("\r\n")

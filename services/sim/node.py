@@ -22,6 +22,7 @@ from shared.messages import (
     RENDER,
     SCENE,
     SCENE_EDIT,
+    SCENE_EDITED,
     SCENE_GET,
     TRAJECTORY,
     CameraImage,
@@ -135,7 +136,9 @@ class SimNode:
 
     def on_edit(self, edit: SceneEdit) -> SceneEditResult:
         """A scene edit (services/sim/edits.py), between physics slices: published (scene
-        first, then the result on SCENE_EDITED) and answered."""
+        first, then the result on SCENE_EDITED) and answered. With perception on, the edit is
+        physical truth like the scene: the asker gets the answer, the rest of the stack only
+        what the camera shows next (a frame is taken at once)."""
         from services.sim.edits import apply_edit
 
         result, outputs = apply_edit(self.core, edit)
@@ -143,7 +146,11 @@ class SimNode:
             self._close_renderer()
         if result.ok and self.core.checkpointing and not self.core.busy:
             self.core.checkpoint = self.core.memory()  # between steps: a restart keeps the edit
+        if self.config.perceive:
+            outputs = [(t, msg) for t, msg in outputs if t is not SCENE_EDITED]
         self._emit(outputs)
+        if result.ok and self.config.perceive:
+            self._frame()
         return result
 
     def on_render(self, request: RenderRequest) -> CameraImage:
