@@ -452,7 +452,7 @@ class SpatialAnswer(Message, frozen=True, kw_only=True):
 
 FailureCode = Literal[
     "unreachable", "joint_limit", "orientation", "wrong_hole_shape", "target_occupied",
-    "not_pickable", "unknown_object", "busy", "bad_request",
+    "not_pickable", "unknown_object", "busy", "bad_request", "moved",
 ]
 
 

@@ -667,3 +667,39 @@ def test_cli_plan_json_and_exit_codes(capsys, tmp_path):
     code = main(["motion", "plan", "--scene", str(tmp_path / "none.yaml"), "--pick", "G11"])
     assert code == 2 and "cannot read" in capsys.readouterr().err
 
+
+
+def _moved(base, oid: str, dx: float):
+    """The paper scene with `oid` moved dx metres along x (what a new SceneState says)."""
+    objects = tuple(msgspec.structs.replace(o, position=(o.position[0] + dx, *o.position[1:]))
+                    if o.id == oid else o for o in base.objects)
+    return msgspec.structs.replace(base, objects=objects)
+
+
+@pytest.mark.parametrize("dx, runs", [(0.02, False), (0.002, True)])
+def test_execute_refuses_plans_made_for_where_a_part_no_longer_is(arm, dx, runs):
+    """Whatever told motion (a perceived scene, an edit): a queued command whose object has
+    moved more than the tolerance since it was planned never runs; a jitter under it does."""
+    h = Harness(arm)
+    _queue_two(h)
+    h.me.publish(SCENE, _moved(scene_state(PAPER_SCENE), "G11", dx))
+    r = h.ask("execute", command_id="x1")
+    if runs:
+        assert r.ok and r.execution == "" and len(h.got[TRAJECTORY.key]) == 1
+        return
+    assert not r.ok and r.code == "moved" and "G11 has moved 2.0 cm since I planned" in r.reason
+    assert "dropped 2 queued commands" in r.reason
+    assert r.queue == () and h.core.queued() == () and h.got[TRAJECTORY.key] == []
+    assert h.got[QUEUE.key][-1].commands == ()
+
+
+def test_a_part_taken_away_under_its_plan_is_refused_at_execute(arm):
+    h = Harness(arm)
+    assert h.ask("pick", command_id="a1", object="Y13").ok
+    assert h.ask("place", command_id="a2", object="Y13", target="conveyor_right").ok
+    _queue_two(h)
+    base = scene_state(PAPER_SCENE)
+    h.me.publish(SCENE, msgspec.structs.replace(base, objects=tuple(o for o in base.objects if o.id != "G11")))
+    r = h.ask("execute", command_id="x1")
+    assert not r.ok and r.code == "moved" and r.reason.startswith("G11 is no longer in the cell")
+    assert [c.id for c in r.queue] == ["a1", "a2"]  # what comes before it still holds

@@ -82,6 +82,9 @@ class MotionConfig:
     """RAPID digital output that closes the gripper (1) and opens it (0)."""
     step_timeout: float = 20.0
     """Seconds the sim may take beyond a step's duration before the step counts as failed."""
+    moved_tolerance: float = 0.005
+    """Metres a queued command's object or target may lie from where it was planned for before
+    execute refuses the plan (the perceived scene's own error is under 1.2 mm)."""
     rapid_out: Path | None = None
     """Folder the RAPID module of each execute is written into (None: not written)."""
     no_sim: bool = False

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import copy
 import logging
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -74,6 +75,8 @@ class Entry:
     id: str
     fingerprint: Fingerprint
     plan: Plan
+    expects: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    """Where the plan was made for its object and target to be (those not in the gripper)."""
 
 
 @dataclass(frozen=True)
@@ -279,7 +282,10 @@ class MotionCore:
         if isinstance(plan, Refusal):
             alternatives = self._alternatives(world, req, plan) if req.action == "pick" else ()
             return self._refused(req, plan, alternatives), []
-        self.queue.append(Entry(req.command_id, fp, plan))
+        held = world.held.object if world.held is not None else None
+        expects = {oid: tuple(world.objects[oid].position) for oid in (plan.object, plan.target)
+                   if oid is not None and oid != held and oid in world.objects}
+        self.queue.append(Entry(req.command_id, fp, plan, expects))
         stamp = req.header.stamp_ns
         return (self._result(req, ok=True, reason=self._saying(plan), moves=plan.moves),
                 [(QUEUE, self.queue_state(stamp))])
@@ -376,6 +382,16 @@ class MotionCore:
             return self._executing(req, "busy", "I am already executing."), []
         if not self.queue:
             return self._executing(req, "empty", "There is nothing to execute."), []
+        stale = self._stale()
+        if stale is not None:  # a plan made for a position that no longer holds never runs
+            k, why = stale
+            n = len(self.queue) - k
+            del self.queue[k:]
+            reason = (f"{why}, so I dropped {n} queued command{'s' if n != 1 else ''} planned "
+                      "for where it was. Tell me again what to do with it.")
+            log.info("execute refused: the queue is stale reason=%s", why)
+            return (self._refused(req, Refusal("moved", reason)),
+                    [(QUEUE, self.queue_state(stamp))])
         batch = list(self.queue)
         self.executes += 1
         if req.command_id:
@@ -414,6 +430,22 @@ class MotionCore:
         n = len(batch)
         return self._executing(req, "", f"Executing {n} command{'s' if n != 1 else ''}.",
                                moves), outs
+
+    def _stale(self) -> tuple[int, str] | None:
+        """The first queued command whose object or target is no longer where it was planned
+        for (the world as the commands before it will leave it), and why; None when all hold."""
+        objects = dict(self.objects)
+        for k, e in enumerate(self.queue):
+            for oid, where in e.expects.items():
+                now = objects.get(oid)
+                if now is None:
+                    return k, f"{oid} is no longer in the cell"
+                off = math.dist(now.position, where)
+                if off > self.cfg.moved_tolerance:
+                    return k, f"{oid} has moved {off * 100:.1f} cm since I planned"
+            if e.plan.action == "place" and e.plan.object in e.plan.end.objects:
+                objects[e.plan.object] = e.plan.end.objects[e.plan.object]
+        return None
 
     def _executing(self, req: MotionRequest, execution: str, reason: str, moves=()) -> MotionResult:
         return msgspec.structs.replace(self._result(req, ok=True, reason=reason, moves=moves),

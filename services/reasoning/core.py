@@ -487,6 +487,8 @@ class Dialogue:
         xid = self._xid(turn)
         result = self.motion("execute", command_id=xid)
         if not result.ok:
+            if result.code == "moved":  # motion dropped plans made for where things were
+                s.queue = result.queue
             return Say(result.reason or "I cannot execute now.", "refused")
         if result.execution == "empty":  # the queue as motion has it: nothing waits
             s.queue = ()
