@@ -170,41 +170,49 @@ def render(e: Expr) -> str:
     raise TypeError(e)
 
 
+def children(e: Expr) -> tuple[Expr, ...]:
+    """The nodes directly under a node (none under a word or a rule reference)."""
+    if isinstance(e, Seq):
+        return e.items
+    if isinstance(e, Alt):
+        return e.options
+    if isinstance(e, (Opt, Rep)):
+        return (e.item,)
+    return ()
+
+
+def mapped(e: Expr, fn) -> Expr:
+    """The node with fn applied to each node directly under it (a leaf as it is)."""
+    if isinstance(e, Seq):
+        return Seq(tuple(fn(i) for i in e.items))
+    if isinstance(e, Alt):
+        return Alt(tuple(fn(o) for o in e.options))
+    if isinstance(e, Opt):
+        return Opt(fn(e.item))
+    if isinstance(e, Rep):
+        return Rep(fn(e.item), e.least)
+    return e
+
+
 def refs(e: Expr) -> set[str]:
     """The rule names a body refers to (<NULL> and <VOID> included)."""
     if isinstance(e, RuleRef):
         return {e.name}
-    if isinstance(e, (Seq, Alt)):
-        parts = e.items if isinstance(e, Seq) else e.options
-        return set().union(*(refs(p) for p in parts)) if parts else set()
-    if isinstance(e, (Opt, Rep)):
-        return refs(e.item)
-    return set()
+    return set().union(*(refs(c) for c in children(e)))
 
 
 def words_of(e, out: set[str]) -> None:
     """Add every word of a rule body (nodes of other kinds are skipped) to `out`."""
     if isinstance(e, Word):
         out.add(e.text)
-    elif isinstance(e, (Seq, Alt)):
-        for p in (e.items if isinstance(e, Seq) else e.options):
-            words_of(p, out)
-    elif isinstance(e, (Opt, Rep)):
-        words_of(e.item, out)
+    for c in children(e):
+        words_of(c, out)
 
 
 def _without(e: Expr, missing: set[str]) -> Expr:
     if isinstance(e, Word):
         return VOID if e.text in missing else e
-    if isinstance(e, Seq):
-        return Seq(tuple(_without(i, missing) for i in e.items))
-    if isinstance(e, Alt):
-        return Alt(tuple(_without(o, missing) for o in e.options))
-    if isinstance(e, Opt):
-        return Opt(_without(e.item, missing))
-    if isinstance(e, Rep):
-        return Rep(_without(e.item, missing), e.least)
-    return e
+    return mapped(e, lambda c: _without(c, missing))
 
 
 class Jsgf:

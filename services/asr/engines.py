@@ -123,6 +123,29 @@ def _ln(x: float) -> float:
     return math.log(x) if x > 0 else -745.0
 
 
+class Utterance:
+    """The audio of one utterance, gathered from start to finish: the engines that decode a
+    whole utterance in one pass (pocketsphinx, whisper) keep it here."""
+
+    def __init__(self) -> None:
+        self.parts: list[np.ndarray] = []
+        self.open = False
+
+    def start(self) -> None:
+        self.parts = []
+        self.open = True
+
+    def feed(self, samples: np.ndarray) -> None:
+        self.parts.append(np.asarray(samples, dtype=np.int16))
+
+    def take(self) -> np.ndarray:
+        """The whole utterance; it is closed."""
+        audio = np.concatenate(self.parts) if self.parts else np.zeros(0, np.int16)
+        self.parts = []
+        self.open = False
+        return audio
+
+
 class PocketsphinxEngine:
     """pocketsphinx, FSG search. model: a directory holding the acoustic model directory
     `en-us/` and `cmudict-en-us.dict` (default: the one in the pocketsphinx wheel).
@@ -147,8 +170,7 @@ class PocketsphinxEngine:
             raise EngineError(f"pocketsphinx cannot load {root}: {exc}") from None
         self._searches = 0
         self._active = False
-        self._open = False
-        self._parts: list[np.ndarray] = []
+        self._utterance = Utterance()
         self.model = root
         self.garbage_phones = garbage_phones
         self.grammar_prob = 1.0 if not garbage_phones else grammar_prob
@@ -181,7 +203,7 @@ class PocketsphinxEngine:
         a compound ('conveyors', 'leftmost'); the others are reported and the alternatives
         that use them dropped. Raises EngineError when the grammar cannot be read or
         nothing of it is left."""
-        if self._open:
+        if self._utterance.open:
             raise EngineError("cannot change the grammar inside an utterance")
         try:
             parsed = Jsgf.parse(jsgf_text)
@@ -245,19 +267,16 @@ class PocketsphinxEngine:
     def start(self) -> None:
         if not self._active:
             raise EngineError("no grammar loaded")
-        self._parts = []
-        self._open = True
+        self._utterance.start()
 
     def feed(self, samples: np.ndarray) -> None:
-        self._parts.append(np.asarray(samples, dtype=np.int16))
+        self._utterance.feed(samples)
 
     def finish(self) -> Decoded:
         """Decode the utterance in one pass. The model normalises cepstra per utterance
         (feat.params: -cmn batch), so the whole utterance is needed before the search; a
         streaming search would use the previous utterance's mean and fail on the first."""
-        audio = np.concatenate(self._parts) if self._parts else np.zeros(0, np.int16)
-        self._parts = []
-        audio = dither(audio)
+        audio = dither(self._utterance.take())
         # The feature extractor's noise estimate (-remove_noise) would otherwise carry over
         # from the previous utterance and make results depend on it.
         self._decoder.reinit_feat()
@@ -265,7 +284,6 @@ class PocketsphinxEngine:
         if len(audio):
             self._decoder.process_raw(audio.tobytes(), False, True)
         self._decoder.end_utt()
-        self._open = False
         frames = self._decoder.n_frames()
         hyp = self._decoder.hyp()
         if hyp is None:

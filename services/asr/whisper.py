@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from . import fsg
-from .engines import Coverage, Decoded, EngineError, Word
+from .engines import Coverage, Decoded, EngineError, Utterance, Word
 from shared.jsgf import Jsgf, JsgfError
 
 SOT = (50257, 50362)
@@ -230,8 +230,7 @@ class WhisperEngine:
         self.max_steps = max_steps
         self.dfa: fsg.Dfa | None = None
         self._tries: dict[tuple[int, bool], _Node] = {}
-        self._parts: list[np.ndarray] = []
-        self._open = False
+        self._utterance = Utterance()
         self._cache: dict[str, tuple] = {}
         self.last: Feature | None = None
         self.alternatives: tuple[tuple[str, float], ...] = ()
@@ -242,7 +241,7 @@ class WhisperEngine:
     # ---- grammar
     def set_grammar(self, jsgf_text: str, phrases: tuple[str, ...] = (),
                     vocabulary: tuple[str, ...] = ()) -> Coverage:
-        if self._open:
+        if self._utterance.open:
             raise EngineError("cannot change the grammar inside an utterance")
         try:
             parsed = Jsgf.parse(jsgf_text)
@@ -297,16 +296,13 @@ class WhisperEngine:
     def start(self) -> None:
         if self.dfa is None:
             raise EngineError("no grammar loaded")
-        self._parts = []
-        self._open = True
+        self._utterance.start()
 
     def feed(self, samples: np.ndarray) -> None:
-        self._parts.append(np.asarray(samples, dtype=np.int16))
+        self._utterance.feed(samples)
 
     def finish(self) -> Decoded:
-        audio = np.concatenate(self._parts) if self._parts else np.zeros(0, np.int16)
-        self._parts = []
-        self._open = False
+        audio = self._utterance.take()
         frames = len(audio) // 160
         if len(audio) < 1600:
             self.last, self.alternatives, self.candidates = None, (), ()

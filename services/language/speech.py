@@ -26,7 +26,7 @@ from lark import Lark, Token, Tree
 
 from services.language.config import DECLARABLE, LanguageConfig
 from services.language.grammar import COUNTED_RULE, GRAMMAR_PATH
-from shared.jsgf import NULL, Alt, Jsgf, Opt, Rep, Rule, RuleRef, Seq, Word, refs, words_of
+from shared.jsgf import NULL, Alt, Jsgf, Opt, Rep, Rule, RuleRef, Seq, Word, mapped, refs, words_of
 from services.language.lexicon import NEWWORD, PROPERTY, Lexicon
 from shared.messages import PropertyWord
 
@@ -217,13 +217,7 @@ def _lists(e: Expr, rules: dict[str, Expr]) -> Expr:
             out.append(x)
             i += 1
         return out[0] if len(out) == 1 else Seq(tuple(out))
-    if isinstance(e, Alt):
-        return Alt(tuple(_lists(o, rules) for o in e.options))
-    if isinstance(e, Opt):
-        return Opt(_lists(e.item, rules))
-    if isinstance(e, Rep):
-        return Rep(_lists(e.item, rules), e.least)
-    return e
+    return mapped(e, lambda c: _lists(c, rules))
 
 
 def _phrases_of(e: Expr, out: set[str]) -> None:
