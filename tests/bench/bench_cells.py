@@ -16,7 +16,7 @@ from shared import messages as m
 from shared.bus import CELL_ENV, ZenohBus, zenoh_config
 from shared.scene import PAPER_SCENE
 from tests.bench.bus_peer import RAW_ECHO
-from tests.bench.common import Figure, interleave, p99, ratio_figure
+from tests.bench.common import Figure, interleave, p99, ratio_figure, stop
 from tests.conftest import ROOT, Router, service_env, wait_alive
 
 SERVICES = ("language", "spatial", "reasoning", "motion")
@@ -113,11 +113,7 @@ def run() -> list[Figure]:
             busy.close()
         for x in buses:
             x.close()
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            p.wait(15)
-        router.stop()
+        stop(procs, router)
 
     same = "the same turn with the other cell idle (same router, same run)"
     said = " / ".join(LINES)

@@ -26,7 +26,7 @@ from shared import messages as m
 from shared.bus import ZenohBus, zenoh_config
 from shared.scene import PAPER_SCENE, dump_scene, load_scene, random_scene
 from tests.bench.bus_peer import RAW_ECHO
-from tests.bench.common import Figure, Timings, interleave, ratio_figure
+from tests.bench.common import Figure, Timings, interleave, ratio_figure, stop
 from tests.conftest import ROOT, Router, service_env, wait_alive
 
 SERVICES = ("sim", "reasoning")
@@ -73,11 +73,7 @@ def edits(scene_path: Path, part: m.SceneObject, rounds: int, per_round: int) ->
         return t, sum(1 for f in facts if f.startswith("object("))
     finally:
         bus.close()
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            p.wait(15)
-        router.stop()
+        stop(procs, router)
 
 
 def run() -> list[Figure]:

@@ -28,7 +28,7 @@ from shared import messages as m
 from shared.bus import ZenohBus, zenoh_config
 from shared.scene import PAPER_SCENE, Scene, dump_scene, load_scene, random_scene
 from tests.bench.bus_peer import RAW_ECHO
-from tests.bench.common import Figure, Timings, interleave, ratio_figure
+from tests.bench.common import Figure, Timings, interleave, ratio_figure, stop
 from tests.bench.paper_design import PaperDesign
 from tests.conftest import ROOT, Router, service_env, wait_alive
 
@@ -116,11 +116,7 @@ def turns(scene: Path, lines: list[str], kb: KnowledgeBase, rounds: int, per_rou
                           rounds=rounds, per_round=per_round, warmup=4)
     finally:
         bus.close()
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            p.wait(15)
-        router.stop()
+        stop(procs, router)
 
 
 def run() -> list[Figure]:

@@ -162,3 +162,12 @@ def calibrated_figure(name: str, values_ms: list[float], units_ms: list[float], 
                   f"{note}; {said}" if note else said,
                   reference=f"calibration unit ({UNIT_ADDITIONS:,} pure-Python additions, timed in turn)",
                   spread=iqr(per) if len(per) > 1 else None)
+
+
+def stop(procs, router) -> None:
+    """End a benchmark's service processes (each asked, then waited for) and its router."""
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.wait(15)
+    router.stop()
