@@ -274,7 +274,7 @@ class SceneModel:
         key = (R.ids, frame, relation, region_name)
         found = self._kernels.get(key)
         if found is None:
-            found = tuple(kernels_for(None, R, frame, relation, self.config, region_name))
+            found = tuple(kernels_for(R, frame, relation, self.config, region_name))
             if len(self._kernels) >= ROWS_KEPT:
                 self._kernels.clear()
             self._kernels[key] = found
@@ -677,7 +677,7 @@ def _kernels_out(ids: Sequence[str], relation: str, mean: np.ndarray, cov: np.nd
             for i in range(len(ids))]
 
 
-def kernels_for(F: Rows | None, R: Rows, frame: Frame, relation: str,
+def kernels_for(R: Rows, frame: Frame, relation: str,
                 config: SpatialConfig, region_name: str | None = None) -> list[Kernel]:
     if relation in DIRECTIONAL:
         mean, cov = directional_kernels(R, frame, relation, config)
@@ -874,7 +874,7 @@ def _rank(model: SceneModel, F: Rows, refs: tuple[str, ...], frame: Frame,
         along = (d[axis] * sgn)[rows, best] if len(R) else np.zeros(len(F))
         holds = value >= HOLD_SCORE
         keys = (id_rank, -value, -along, ~holds)
-        kernels = tuple(kernels_for(F, R, frame, order, model.config))
+        kernels = model.kernels(R, frame, order)
     ranked_idx = np.lexsort(keys)
     return Result(order, F.ids, refs, ranked=tuple(F.ids[i] for i in ranked_idx),
                   values=tuple(float(value[i]) for i in ranked_idx), kernels=kernels)
