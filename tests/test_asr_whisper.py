@@ -22,7 +22,7 @@ from services.asr.calibrate import Logistic, fit, logit, reliability
 from services.asr.config import AsrConfig, ConfigError, load_config
 from services.asr.core import AsrCore, fused_features, judge
 from services.asr.engines import Decoded, Word
-from services.asr.whisper import WhisperEngine, WhisperModel, pick, speech_seconds
+from services.asr.whisper import SOT, WhisperEngine, WhisperModel, pick, speech_seconds
 from shared.scene import PAPER_SCENE
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -89,6 +89,74 @@ def test_same_audio_same_result(model, small, speaker):
     assert (a.text, a.features, a.alternatives) == (b.text, b.features, b.alternatives)
 
 
+def test_step_decoder_agrees_with_ctranslate2s(model, speaker):
+    """The numpy decoder with its key/value cache (float32 weights) gives CTranslate2's own
+    decoder's distribution after every prefix of a sentence: in float32, the same to 1e-3;
+    against the int8 one the engine loads, the same favourite token and a total variation
+    within int8's rounding. Each step runs one new token."""
+    encoded = model.encode(speaker.render("put it in hole four", EN_US))
+    tokens = model.tokens(" Put it in hole 4")
+    prefixes = [tokens[:k] for k in range(len(tokens) + 1)]
+    decoding = model.decoding(encoded)
+    ours = np.stack([decoding.next_logprobs([p])[0] for p in prefixes])
+    assert decoding.steps == len(SOT) + len(tokens)  # the start once, then one token a step
+    assert np.allclose(np.exp(ours).sum(axis=1), 1.0)
+    exact = model.reference_logprobs(encoded, prefixes, compute_type="float32")
+    assert np.abs(np.exp(ours) - np.exp(exact)).max() < 1e-3
+    assert max(abs(ours[k, t] - exact[k, t]) for k, t in enumerate(tokens)) < 1e-2
+    int8 = model.reference_logprobs(encoded, prefixes)
+    assert (ours.argmax(axis=1) == int8.argmax(axis=1)).all()
+    assert (0.5 * np.abs(np.exp(ours) - np.exp(int8)).sum(axis=1)).max() < 0.25
+    # a batch of prefixes, cached or not, gives the rows it gives one by one
+    again = model.decoding(encoded)
+    batch = again.next_logprobs([tokens[:2], tokens[:3], ()])
+    assert np.allclose(batch, ours[[2, 3, 0]], atol=1e-4)
+
+
+def test_log_mel_is_faster_whispers_features_less_the_floor(model, speaker, monkeypatch):
+    import services.asr.whisper as whisper
+
+    fe = model.features
+    audio = speaker.render("put it in hole four", EN_US, noise=0.03)  # a -30 dB room
+    ours = whisper.log_mel(audio, fe)
+    assert ours.shape[1] % 100 == 0 and ours.shape[1] >= len(audio) // 160
+    monkeypatch.setattr(whisper, "FLOOR_OVER", 0.0)
+    plain = whisper.log_mel(audio, fe)
+    reference = fe(audio.astype(np.float32) / 32768.0, padding=fe.n_samples)
+    assert np.abs(plain - reference[:, :plain.shape[1]]).max() < 1e-5
+    # the floor comes off where there is no speech (the 0.3 s before it), not off the speech
+    lead, loud = slice(0, 25), slice(None)
+    assert (ours[:, lead].mean() < plain[:, lead].mean() - 0.2)
+    assert ours[:, loud].max() == pytest.approx(plain[:, loud].max(), abs=0.01)
+
+
+def test_search_ends_once_the_best_sentence_is_ahead(model, speaker):
+    from deploy.asr_cli import language_grammar
+
+    g = language_grammar(PAPER_SCENE)
+    early, to_cap = WhisperEngine(model, length_power=0.75), WhisperEngine(model, length_power=0.75,
+                                                                           stop_margin=None)
+    for e in (early, to_cap):
+        e.set_grammar(g.jsgf, g.phrases, g.vocabulary)
+    for text in ("execute", "put it in hole three"):
+        audio = speaker.render(text, EN_US)
+        a, b = decode(early, audio), decode(to_cap, audio)
+        assert a.text == b.text == text
+        assert early.steps < to_cap.steps
+
+
+def test_decoder_refuses_a_model_file_it_cannot_run(tmp_path):
+    from services.asr.decoder import DecoderError, read_variables
+
+    bad = tmp_path / "model.bin"
+    bad.write_bytes(b"\x06\x00\x00\x00")
+    with pytest.raises(DecoderError, match="cut short"):
+        read_variables(bad)
+    bad.write_bytes(b"\x05\x00\x00\x00")
+    with pytest.raises(DecoderError, match="version 5"):
+        read_variables(bad)
+
+
 def test_engine_refuses_bad_grammars_and_use_before_one(model):
     from services.asr.engines import EngineError
 
@@ -120,6 +188,20 @@ def test_speech_seconds_finds_the_speech():
     x[16000:32000] += rng.normal(0, 5000, 16000)
     assert speech_seconds(x.astype(np.int16)) == pytest.approx(1.0, abs=0.03)
     assert speech_seconds(np.zeros(50, np.int16)) == 0.0
+
+
+@pytest.mark.parametrize("snr_db", [5.0, 10.0, 20.0])
+def test_speech_seconds_in_a_noisy_room(snr_db):
+    """Speech 5 to 20 dB above a white floor (the voices' -20 and -30 dB rooms) is found, over
+    many seeds: a fixed 15 dB bar found none at 5 and 10 dB."""
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        floor = 300.0
+        x = rng.normal(0, floor, 16000 * 3)
+        start = int(rng.integers(4000, 12000))
+        length = int(rng.integers(8000, 24000))
+        x[start:start + length] += rng.normal(0, floor * 10 ** (snr_db / 20), length)
+        assert speech_seconds(x.astype(np.int16)) == pytest.approx(length / 16000, abs=0.06)
 
 
 # ---- the judge: calibrated confidence, the band, strict words, the fusion

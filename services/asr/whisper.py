@@ -21,12 +21,12 @@ How one utterance is decoded:
   the best other sentence the beam finished, and its score. core.judge turns them into a
   calibrated probability.
 
-Speed: CTranslate2's Whisper API has no incremental decoder, so each step re-decodes every
-live prefix and computes the vocabulary's logits for each of its tokens; a sentence of n
-tokens costs n calls (README: Speech, for the measured times).
+Speed: the decoder runs step by step with a key/value cache (decoder.py; CTranslate2's Whisper
+API has none and re-decoded every live prefix at every step): a step costs one token per live
+hypothesis (README: Speech, for the measured times).
 
-Determinism: features, batch order and the beam's ties depend on the audio alone; the decoder
-runs with fixed threads on the CPU, so the same audio gives the same sentence and scores.
+Determinism: features, batch order and the beam's ties depend on the audio alone; encoder and
+decoder run with fixed threads on the CPU, so the same audio gives the same sentence and scores.
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from . import fsg
+from .decoder import Decoder, DecoderError
 from .engines import Coverage, Decoded, EngineError, Utterance, Word
 from shared.jsgf import Jsgf, JsgfError
 
@@ -66,24 +67,67 @@ def default_model_path() -> Path:
 
 
 def speech_seconds(samples: np.ndarray) -> float:
-    """How long the utterance holds speech: 10 ms frames louder than the quietest tenth of
-    the frames by 15 dB or more (the room's floor), first to last."""
+    """How long the utterance holds speech, first to last: 10 ms frames above the room's floor (the quietest tenth of the frames) by a third
+    of the way to the loud frames (the loudest twentieth), at least 3 dB and at most 15 dB.
+
+    A fixed 15 dB above the floor found no speech at all in a room with a -20 dB noise floor
+    and a fraction of it at -30 dB (the speech there is 5 to 15 dB above the floor), and the
+    search's length cap (WhisperEngine.search) then cut every sentence short."""
     n = len(samples) // 160
     if n == 0:
         return 0.0
     x = samples[:n * 160].astype(np.float64).reshape(n, 160)
     db = 10 * np.log10((x * x).mean(axis=1) + 1.0)
     floor = float(np.percentile(db, 10))
-    loud = np.nonzero(db > floor + 15.0)[0]
+    top = float(np.percentile(db, 95))
+    loud = np.nonzero(db > floor + float(np.clip((top - floor) / 3, 3.0, 15.0)))[0]
     if len(loud) == 0:
         return 0.0
     return (loud[-1] - loud[0] + 1) * FRAME_S
 
 
-class WhisperModel:
-    """The loaded weights, tokenizer and feature extractor (a start-up resource)."""
+FLOOR_QUANTILE = 10
+FLOOR_OVER = 2.0
+FLOOR_KEEP = 0.05
+"""The room's floor taken off the mel spectrum (log_mel): per mel band, the FLOOR_QUANTILE-th
+percentile of the utterance's frames is the floor; FLOOR_OVER times it is subtracted from
+each frame's power, which keeps at least FLOOR_KEEP of its own. Chosen by hand on the tuning
+voices only (deploy/voices.split_voices; right commands of 168, beam 8): none 110, (2, 0.05)
+116, (3, 0.02) 114, (2, 0.02, 20th percentile) 106."""
 
-    def __init__(self, path: str | Path | None = None, threads: int = 2):
+
+def log_mel(samples: np.ndarray, features) -> np.ndarray:
+    """16 kHz int16 -> Whisper's log-mel features [mels, frames] for the utterance's length
+    plus a second (frames rounded up to whole seconds; Whisper's 30 s window cost 10 to 20
+    times as much and heard no better, measured), computed as faster-whisper's
+    FeatureExtractor does (features: one, for its filters and STFT), with a stationary noise
+    floor subtracted in the mel power domain (FLOOR_*). The features only need the samples up
+    to their last frame, so only those are padded, not 30 s."""
+    fe = features
+    x = samples.astype(np.float32) / 32768.0
+    frames = len(x) // fe.hop_length
+    n = min(3000, (frames // 100 + 2) * 100)
+    x = np.pad(x, (0, max(0, n * fe.hop_length - len(x)) + fe.n_fft))
+    window = np.hanning(fe.n_fft + 1)[:-1].astype(np.float32)
+    stft = fe.stft(x, fe.n_fft, fe.hop_length, window=window, return_complex=True)
+    power = np.abs(stft.astype(np.complex64)[..., :-1]) ** 2
+    mel = (fe.mel_filters @ power)[:, :n]
+    if frames > 0:
+        floor = np.percentile(mel[:, :frames], FLOOR_QUANTILE, axis=1, keepdims=True)
+        mel = np.maximum(mel - FLOOR_OVER * floor, FLOOR_KEEP * mel)
+    log = np.log10(np.clip(mel, 1e-10, None))
+    log = np.maximum(log, log.max() - 8.0)
+    return (log + 4.0) / 4.0
+
+
+class WhisperModel:
+    """The loaded weights, tokenizer and feature extractor (a start-up resource): the encoder
+    in CTranslate2 (threads: its intra-op threads), the decoder step by step in numpy
+    (decoder.py; decoder_threads: its BLAS threads, 1 by default: its products are small, and
+    on 2 cores shared with the other services a second thread waited for more than it gave,
+    measured in the README's Speech section)."""
+
+    def __init__(self, path: str | Path | None = None, threads: int = 2, decoder_threads: int = 1):
         import ctranslate2
         import tokenizers
         from faster_whisper.feature_extractor import FeatureExtractor
@@ -97,6 +141,10 @@ class WhisperModel:
                                                     intra_threads=threads, inter_threads=1)
         except (RuntimeError, ValueError) as exc:
             raise EngineError(f"CTranslate2 cannot load {root}: {exc}") from None
+        try:
+            self.decoder = Decoder.load(root / "model.bin", threads=decoder_threads)
+        except DecoderError as exc:
+            raise EngineError(str(exc)) from None
         if self.model.is_multilingual:
             raise EngineError(f"{root} is a multilingual model; this engine expects an English "
                               "one (tiny.en)")
@@ -116,23 +164,28 @@ class WhisperModel:
         return tuple(self.tokenizer.encode(text, add_special_tokens=False).ids)
 
     def encode(self, samples: np.ndarray):
-        """16 kHz int16 -> the encoder's output for the utterance's length plus 1 s."""
-        x = samples.astype(np.float32) / 32768.0
-        fe = self.features
-        mel = fe(x, padding=fe.n_samples)
-        frames = len(x) // fe.hop_length
-        n = min(mel.shape[1], 3000, (frames // 100 + 2) * 100)
-        mel = np.ascontiguousarray(mel[None, :, :n], dtype=np.float32)
+        """16 kHz int16 -> the encoder's output for the utterance's length plus 1 s, from
+        log_mel (the room's floor taken off)."""
+        mel = np.ascontiguousarray(log_mel(samples, self.features)[None], dtype=np.float32)
         return np.array(self.model.encode(self.ct2.StorageView.from_array(mel), to_cpu=True))
 
-    def next_logprobs(self, encoded: np.ndarray, prefixes: list[tuple[int, ...]]) -> np.ndarray:
-        """log P(next token | audio, prefix) for each prefix: [len(prefixes), vocab]."""
+    def decoding(self, encoded: np.ndarray):
+        """The step-by-step decoder over one utterance (decoder.Decoding: next_logprobs)."""
+        return self.decoder.decoding(encoded, SOT)
+
+    def reference_logprobs(self, encoded: np.ndarray, prefixes: list[tuple[int, ...]],
+                           compute_type: str = "int8") -> np.ndarray:
+        """log P(next token | audio, prefix) for each prefix by CTranslate2's own decoder (the
+        loaded int8 one, or the weights loaded again in another compute type), each prefix
+        decoded from its start: what decoding() is checked against."""
+        model = self.model if compute_type == "int8" else self.ct2.models.Whisper(
+            str(self.root), device="cpu", compute_type=compute_type, intra_threads=1)
         batch = self.ct2.StorageView.from_array(
             np.ascontiguousarray(np.repeat(encoded, len(prefixes), axis=0)))
         longest = max(len(p) for p in prefixes)
         # CTranslate2 returns the forced prefix's logits row by row (row i: the distribution
         # of token i); max_length counts in half steps there, hence 2 * (k + 1) + 2.
-        res = self.model.generate(batch, [list(SOT) + list(p) for p in prefixes], beam_size=1,
+        res = model.generate(batch, [list(SOT) + list(p) for p in prefixes], beam_size=1,
                                   max_length=2 * (longest + 1) + 2, return_logits_vocab=True,
                                   suppress_blank=False, suppress_tokens=[])
         rows = []
@@ -215,15 +268,29 @@ def pick(candidates, length_power: float, seconds: float = 0.0):
     return text, feature, tuple((t, round(v[0], 3)) for t, v in ranked[:5])
 
 
+STOP_MARGIN = 0.0
+"""The search ends once its best finished sentence ranks above every live hypothesis's rank
+were it to end now (the margin in rank units, log probability a token**length_power).
+Without it the beam ran on to the length cap, and a long continuation of near-certain tokens
+("... which is behind the cubic object which is behind the cubic object", Whisper repeating
+itself) could overtake the sentence said. Chosen by hand on the tuning voices only (right
+commands of 168, beam 8): to the cap 116, margin 1.0 116, 0.5 116, 0.0 119, -0.5 113,
+-1.0 106; the decode time's p50 fell from 288 to 193 ms."""
+
+
 class WhisperEngine:
     """Engine protocol (engines.py). beam: live hypotheses kept per step; length_power and
-    max_rate: the length prior (see search and rank)."""
+    max_rate: the length prior (see search and rank); stop_margin: when the search ends
+    (search)."""
 
     name = "whisper"
 
     def __init__(self, model: WhisperModel, beam: int = 8, length_power: float = 1.0,
-                 max_rate: float = 6.0, max_steps: int = 64):
+                 max_rate: float = 6.0, max_steps: int = 64, stop_margin: float | None = STOP_MARGIN):
         self.m = model
+        self.stop_margin = stop_margin
+        self.steps = 0
+        """Tokens the decoder ran for the last utterance."""
         self.beam = beam
         self.length_power = length_power
         self.max_rate = max_rate
@@ -315,15 +382,20 @@ class WhisperEngine:
         """The beam over the automaton -> finished (score with prior, hypothesis, end log
         probability), best first. Live hypotheses (all of one length) are ranked by log
         probability; finished sentences by rank() (the length prior); none grows past what
-        the speech's duration can hold (max_rate tokens a second, plus 3)."""
+        the speech's duration can hold (max_rate tokens a second, plus 3).
+
+        The search ends early (stop_margin, see STOP_MARGIN) once the best finished sentence
+        ranks above every live hypothesis's rank were it to end now, by stop_margin; None
+        runs to the cap."""
         cap = int(math.ceil(self.max_rate * speech_s)) + 3
+        decoding = self.m.decoding(encoded)
         live = [_Hyp(0.0, (), (), (), 0, self._trie(0, True))]
         finished: list[tuple[float, _Hyp, float]] = []
         for _ in range(min(cap, self.max_steps)):
             if not live:
                 break
             prefixes = sorted({h.tokens for h in live})
-            logp = self.m.next_logprobs(encoded, prefixes)
+            logp = decoding.next_logprobs(prefixes)
             row = {p: logp[i] for i, p in enumerate(prefixes)}
             best = {p: float(logp[i].max()) for i, p in enumerate(prefixes)}
             grown: list[_Hyp] = []
@@ -348,6 +420,12 @@ class WhisperEngine:
             # ties broken by the words so the order is the audio's alone.
             grown.sort(key=lambda h: (-h.score, h.words, h.tokens))
             live = [h for h in grown[:self.beam] if len(h.tokens) < cap]
+            if self.stop_margin is not None and finished and live:
+                done = max(f[0] for f in finished)
+                now = max(h.score / (len(h.tokens) + 1) ** self.length_power for h in live)
+                if done > now + self.stop_margin:
+                    break
+        self.steps = decoding.steps
         finished.sort(key=lambda f: (-f[0], f[1].words))
         return finished
 

@@ -34,13 +34,13 @@ class Record:
 UNIT_EVERY = 10
 
 
-def engines():
+def engines(config=None):
     from services.asr.config import AsrConfig
     from services.asr.resources import pocketsphinx_engine, whisper_engine
     from deploy.asr_cli import language_grammar
     from shared.scene import PAPER_SCENE
 
-    config = AsrConfig()
+    config = config or AsrConfig()
     g = language_grammar(PAPER_SCENE)
     ps, wh = pocketsphinx_engine(config), whisper_engine(config)
     ps.set_grammar(g.jsgf, g.phrases, g.vocabulary)
@@ -56,32 +56,44 @@ def decode(engine, audio):
     return d, (time.perf_counter() - t0) * 1e3
 
 
-def collect(voices, progress: bool = True, extra: tuple[str, ...] = ("yes", "no")) -> list[Record]:
-    """Each voice says its sentences (voices.sentences_for) and `extra` (the confirmation's
-    answers, kind 'answer')."""
+def said(voices, extra: tuple[str, ...] = ("yes", "no")):
+    """(voice, text, kind, audio) for each voice's sentences (voices.sentences_for) and `extra`
+    (the confirmation's answers, kind 'answer'), rendered."""
     from deploy.voices import Speaker, sentences_for
-    from services.asr.whisper import speech_seconds
 
-    config, ps, wh = engines()
     speaker = Speaker()
-    out: list[Record] = []
     for voice in voices:
         commands, near, other = sentences_for(voice)
         items = ([(t, "command") for t in commands] + [(t, "near") for t in near]
                  + [(t, "other") for t in other] + [(t, "answer") for t in extra])
-        t_voice = time.perf_counter()
         for text, kind in items:
-            audio = speaker.render(text, voice, SEED)
+            yield voice, text, kind, speaker.render(text, voice, SEED)
+
+
+def collect(voices, progress: bool = True, extra: tuple[str, ...] = ("yes", "no"),
+            config=None) -> list[Record]:
+    """Each voice says its sentences and `extra` (said); both engines decode each (with
+    config's settings, the tuned ones by default)."""
+    from itertools import groupby
+
+    from services.asr.whisper import speech_seconds
+
+    config, ps, wh = engines(config)
+    out: list[Record] = []
+    for voice, items in groupby(said(voices, extra), key=lambda item: item[0]):
+        t_voice = time.perf_counter()
+        mine = []
+        for _, text, kind, audio in items:
             d_ps, ms_ps = decode(ps, audio)
             d_wh, ms_wh = decode(wh, audio)
             unit = None
             if (len(out) + 1) % UNIT_EVERY == 0:
                 from tests.bench.calibration import unit_ms
                 unit = unit_ms(short=False)
-            out.append(Record(voice.label, text, kind, d_ps, d_wh, wh.candidates, ms_ps, ms_wh,
-                              len(audio) / 16000, speech_seconds(audio), unit))
+            mine.append(Record(voice.label, text, kind, d_ps, d_wh, wh.candidates, ms_ps, ms_wh,
+                               len(audio) / 16000, speech_seconds(audio), unit))
+            out.append(mine[-1])
         if progress:
-            mine = [r for r in out if r.voice == voice.label]
             print(f"  {voice.label}: {len(mine)} utterances in {time.perf_counter() - t_voice:.0f} s; "
                   f"whisper exact {sum(r.wh.text == r.said for r in mine)}, pocketsphinx exact "
                   f"{sum(r.ps.text == r.said for r in mine)}", file=sys.stderr, flush=True)

@@ -2,7 +2,9 @@
 ()[0]) and write what was chosen to services/asr/tuned.json:
 
 - Whisper's length prior (length_power: a finished sentence's log probability over its token
-  count to this power), the one of 0.5 / 0.75 / 1 / 1.25 that gives the most right commands;
+  count to this power), the one of 0.5 / 0.75 / 1 / 1.25 that gives the most right commands,
+  each decoded with its own power (the search ends by the rank it gives: whisper.STOP_MARGIN);
+  the records the rest is tuned on are then decoded with the power chosen;
 - the calibrations (calibrate.fit): Whisper's features, pocketsphinx's utterance score, the
   fusion's features (core.fused_features), each against "the language makes the said
   command of it" (out-of-grammar sentences: never right);
@@ -63,7 +65,26 @@ def choose_thresholds(probs, labels, oog, strict) -> dict:
             "strict": round(min(0.999, max(accept, worst + 0.001)), 3)}
 
 
-def tune(records) -> dict:
+def right_by_power(voices) -> dict[float, int]:
+    """Right commands and answers on these voices, Whisper decoding with each of POWERS."""
+    from types import SimpleNamespace
+
+    from tests.bench.asr_material import decode, engines, meaning, said
+
+    _, _, wh = engines()
+    right = right_of(meaning())
+    audio = [(SimpleNamespace(said=text, kind=kind), a) for _, text, kind, a in said(voices)
+             if kind in ("command", "answer")]
+    out = {}
+    for power in POWERS:
+        wh.length_power = power
+        out[power] = sum(right(r, decode(wh, a)[0].text) for r, a in audio)
+        print(f"  length power {power}: {out[power]} right of {len(audio)}", file=sys.stderr,
+              flush=True)
+    return out
+
+
+def tune(records, by_power: dict[float, int], best_power: float) -> dict:
     from services.asr.calibrate import fit, reliability
     from services.asr.config import AsrConfig
     from services.asr.core import fused_features, utterance_score
@@ -72,11 +93,6 @@ def tune(records) -> dict:
     from tests.bench.asr_material import meaning
 
     right = right_of(meaning())
-    said = [r for r in records if r.kind in ("command", "answer")]
-    score = {}
-    for power in POWERS:
-        score[power] = sum(right(r, pick(r.candidates, power)[0]) for r in said if r.candidates)
-    best_power = max(POWERS, key=lambda p: (score[p], -abs(p - 1.0)))
 
     # Whisper
     wx, wy, w_text = [], [], []
@@ -129,7 +145,7 @@ def tune(records) -> dict:
     th_f = choose_thresholds(probs_f, fy, f_oog, None)
     return {
         "whisper": {"beam": 8, "length_power": best_power,
-                    "right_commands_by_power": {str(p): score[p] for p in POWERS}},
+                    "right_commands_by_power": {str(p): by_power[p] for p in POWERS}},
         "thresholds": {"whisper_accept": th_w["accept"], "whisper_confirm": th_w["confirm"],
                        "fused_accept": th_f["accept"], "fused_confirm": th_f["confirm"],
                        "strict_accept": max(th_w["strict"], th_f["strict"])},
@@ -141,8 +157,10 @@ def tune(records) -> dict:
 
 
 def main(argv=None) -> int:
+    from dataclasses import replace
+
     from deploy.voices import SPLIT_SEED, split_voices
-    from services.asr.config import TUNED_PATH
+    from services.asr.config import TUNED_PATH, AsrConfig
     from tests.bench.asr_material import collect
 
     ap = argparse.ArgumentParser(prog="python -m tests.bench.tune_asr")
@@ -151,12 +169,14 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     tuning, _ = split_voices()
     if args.cache and Path(args.cache).is_file():
-        records = pickle.loads(Path(args.cache).read_bytes())
+        by_power, best_power, records = pickle.loads(Path(args.cache).read_bytes())
     else:
-        records = collect(tuning)
+        by_power = right_by_power(tuning)
+        best_power = max(POWERS, key=lambda p: (by_power[p], -abs(p - 1.0)))
+        records = collect(tuning, config=replace(AsrConfig(), whisper_length_power=best_power))
         if args.cache:
-            Path(args.cache).write_bytes(pickle.dumps(records))
-    out = tune(records)
+            Path(args.cache).write_bytes(pickle.dumps((by_power, best_power, records)))
+    out = tune(records, by_power, best_power)
     out = {"note": "chosen by tests/bench/tune_asr.py on the tuning voices only", 
            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
            "tuning_voices": [v.label for v in tuning], "split_seed": SPLIT_SEED,
