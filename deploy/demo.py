@@ -49,7 +49,7 @@ class Driver:
     """The user's side of the demo, on its own bus session: a Conversation (typed lines), or
     a synthesized voice into the asr service whose utterance carries the conversation's turn."""
 
-    def __init__(self, bus: ZenohBus, text: bool, timeout: float = 180.0):
+    def __init__(self, bus: ZenohBus, text: bool, timeout: float = 180.0, voice=None):
         from deploy.chat import Conversation
 
         self.text = text
@@ -58,13 +58,14 @@ class Driver:
         self.heard: list[m.Utterance] = []
         if not text:
             from deploy.talk import Talker
-            from deploy.voices import PIPER_VOICES
+            from deploy.voices import PIPER_VOICES, slower
 
-            # the user's voice: piper's, the clearest for the recogniser (README: Speech);
-            # the robot answers in espeak-ng's. A line the robot did not catch is said again,
-            # slower, as a person would; "Did you say ...?" (the fused or whisper engine's
-            # confirmation band) is answered yes or no.
-            self._talkers = [Talker(bus, voice=v) for v in (PIPER_VOICES[0], PIPER_VOICES[1])]
+            # the user's voice (default piper's, the clearest for pocketsphinx: README,
+            # Speech); the robot answers in espeak-ng's. A line the robot did not catch is said
+            # again, slower, as a person would; "Did you say ...?" (the whisper or fused
+            # engine's confirmation band) is answered yes or no.
+            voice = voice or PIPER_VOICES[0]
+            self._talkers = [Talker(bus, voice=v) for v in (voice, slower(voice))]
 
     def say(self, line: str, echo=lambda text: None) -> m.Reply:
         reply = self._say_once(line, 0)
@@ -98,7 +99,7 @@ class Driver:
 
 def run_dialogue(d: dialogues.Dialogue, specs: list[ServiceSpec], values: dict[str, str],
                  out: Path, text: bool, echo, also_up: set[str] = frozenset(),
-                 perceive: bool = False) -> Outcome:
+                 perceive: bool = False, voice=None) -> Outcome:
     outcome = Outcome(d.name)
     sup = Supervisor(specs, {**values, "out": str(out / d.name), "record": str(out / f"{d.name}.mcap")},
                      out / "logs" / d.name)
@@ -109,7 +110,7 @@ def run_dialogue(d: dialogues.Dialogue, specs: list[ServiceSpec], values: dict[s
         wait_alive(bus, {s.name for s in specs} | set(also_up), timeout=90)
         if perceive:
             wait_perceived(bus, timeout=90)
-        driver = Driver(bus, text)
+        driver = Driver(bus, text, voice=voice)
         echo(f"== {d.name}: {d.note}")
         for turn in d.turns:
             echo(f"user:  {turn.user}")
@@ -173,12 +174,18 @@ def _picture(bus, path: Path, echo) -> None:
 
 
 def run(out: Path, text: bool = False, serve: bool = False, only: list[str] | None = None,
-        scene: Path = PAPER_SCENE, echo=print, perceive: bool = False) -> int:
+        scene: Path = PAPER_SCENE, echo=print, perceive: bool = False, voice=None,
+        asr_engine: str | None = None) -> int:
+    """voice: the user's (deploy.voices.Voice; default piper joe); asr_engine: the asr
+    service's recogniser (default its own, pocketsphinx)."""
     out.mkdir(parents=True, exist_ok=True)
     values = {"endpoint": free_endpoint(), "scene": str(Path(scene).resolve()), "out": str(out)}
     all_specs = load_stack(perceive=perceive)
     if text:
         all_specs = [s for s in all_specs if s.name not in ("asr",)]
+    elif asr_engine:
+        all_specs = [ServiceSpec(s.name, (*s.args, "--engine", asr_engine), s.container_args, s.ports)
+                     if s.name == "asr" else s for s in all_specs]
     viz_args = ("--save", str(out / "view.rrd"), *(("--serve",) if serve else ()))
     long_lived = [ServiceSpec(s.name, viz_args if s.name == "viz" else s.args)
                   for s in all_specs if s.name in LONG_LIVED]
@@ -194,7 +201,7 @@ def run(out: Path, text: bool = False, serve: bool = False, only: list[str] | No
                 continue
             outcomes.append(run_dialogue(d, per_dialogue, values, out, text, echo,
                                          also_up={s.name for s in long_lived} - {ROUTER},
-                                         perceive=perceive))
+                                         perceive=perceive, voice=voice))
     finally:
         base.stop.set()
         base_thread.join(60)
@@ -222,8 +229,17 @@ def _demo(args) -> int:
         print("--record re-records the committed fixtures, which are made without --perceive",
               file=sys.stderr)
         return 2
+    voice = None
+    if args.voice:
+        from deploy.voices import voice_named
+
+        try:
+            voice = voice_named(args.voice)
+        except KeyError as exc:
+            print(exc.args[0], file=sys.stderr)
+            return 2
     code = run(out, text=args.text, serve=args.serve, only=args.only.split(",") if args.only else None,
-               perceive=args.perceive)
+               perceive=args.perceive, voice=voice, asr_engine=args.asr_engine)
     if args.record and code == 0:
         # re-recording the committed fixtures is this explicit step, never a test's side effect
         target = Path(args.record)
@@ -245,6 +261,11 @@ def register(sub) -> None:
     p.add_argument("--perceive", action="store_true",
                    help="the services use the scene the cell's camera sees (perception); the "
                         "end state is checked on the sim's truth")
+    p.add_argument("--voice", default=None, metavar="LABEL",
+                   help="the user's voice, by its label in deploy/voices.py (e.g. 'espeak "
+                        "en-029+klatt 175wpm pitch 30'; default piper joe x1)")
+    p.add_argument("--asr-engine", default=None, choices=("pocketsphinx", "whisper", "fused"),
+                   help="the asr service's recogniser (default pocketsphinx)")
     p.add_argument("--record", default=None, metavar="DIR",
                    help="after a successful run, copy the dialogues' recordings into DIR "
                         "(make record: into recordings/)")

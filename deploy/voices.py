@@ -302,6 +302,23 @@ def voice_pool() -> tuple[Voice, ...]:
     return tuple(v for v in pool if v not in known)
 
 
+def slower(voice: Voice, factor: float = 0.85) -> Voice:
+    """The same voice, speaking slower (a line said again, as a person would)."""
+    from dataclasses import replace
+
+    speed = round(voice.speed * factor) if voice.engine == "espeak" else round(voice.speed * factor, 2)
+    return replace(voice, speed=speed)
+
+
+def voice_named(label: str) -> Voice:
+    """A voice of the pool, ESPEAK_VOICES or PIPER_VOICES by its label. Raises KeyError with
+    the labels there are."""
+    known = {v.label: v for v in (*ESPEAK_VOICES, *PIPER_VOICES, *voice_pool())}
+    if label not in known:
+        raise KeyError(f"no voice {label!r}; the voices: " + "; ".join(sorted(known)))
+    return known[label]
+
+
 def split_voices() -> tuple[tuple[Voice, ...], tuple[Voice, ...]]:
     """(tuning, test): the pool split once by SPLIT_SEED, half and half, each engine's voices
     split on their own so both halves hold every kind."""

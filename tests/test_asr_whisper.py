@@ -303,6 +303,17 @@ def test_voice_split_is_fixed_disjoint_and_new():
     assert sentences_for(v) == sentences_for(v)
 
 
+def test_voices_by_label_and_slower():
+    from deploy.voices import slower, voice_named
+
+    for v in (*voice_pool(), *ESPEAK_VOICES, *PIPER_VOICES):
+        assert voice_named(v.label) == v
+    with pytest.raises(KeyError, match="no voice 'nobody'; the voices: "):
+        voice_named("nobody")
+    assert slower(PIPER_VOICES[0]) == PIPER_VOICES[1]  # the demo's second try, as before
+    assert slower(EN_US).speed == 136 and slower(EN_US).voice == EN_US.voice
+
+
 def test_near_misses_and_other_sentences_are_outside_the_grammar():
     dfa = fsg.compile_jsgf(language_grammar(PAPER_SCENE).jsgf)
     for text in NEAR_MISS + OUT_OF_GRAMMAR:

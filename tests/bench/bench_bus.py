@@ -26,6 +26,16 @@ BURST = 200
 """Messages per timed publish call."""
 
 
+def _block():
+    """Our publishers wait for a full queue (CongestionControl.BLOCK, shared/bus.py), and so
+    do the raw puts they are held against: with Zenoh's default (DROP) a raw put returns at
+    once into a full queue where ours waits, and the ratio measured the queue (1.5x to 2.2x
+    over four runs), not our layer."""
+    import zenoh
+
+    return zenoh.CongestionControl.BLOCK
+
+
 def _count(bus: ZenohBus) -> int:
     return int(bus.request(m.ECHO, m.Ping(header=bus.header(m.ECHO, 0), payload="count")).payload)
 
@@ -37,9 +47,9 @@ def _throughput(bus: ZenohBus, n: int, raw: bool) -> tuple[float, int]:
     frames = [m.encode(x) for x in msgs] if raw else []
     t0 = time.perf_counter()
     if raw:
-        put = bus.session.put
+        put, block = bus.session.put, _block()
         for f in frames:
-            put(m.PING.key, f)
+            put(m.PING.key, f, congestion_control=block)
     else:
         for x in msgs:
             bus.publish(m.PING, x)
@@ -92,9 +102,9 @@ def run() -> list[Figure]:
                 bus.publish(m.PING, m.Ping(header=bus.header(m.PING, i), payload="p"))
 
         def publish_raw() -> None:
-            put = bus.session.put
+            put, block = bus.session.put, _block()
             for _ in range(BURST):
-                put(m.PING.key, frame)
+                put(m.PING.key, frame, congestion_control=block)
 
         pub = interleave({"ours": publish_ours, "raw": publish_raw}, rounds=10, per_round=10, warmup=3)
     finally:
@@ -108,7 +118,7 @@ def run() -> list[Figure]:
         ratio_figure("request/reply round trip, p50: our client", t, "ours", "same_key",
                      reference="raw zenoh-python get on the same key (our server answers)"),
         ratio_figure("publish small messages, time per message", pub, "ours", "raw", target=TARGET_PUBLISH,
-                     reference="raw zenoh-python puts of the same bytes", note=f"bursts of {BURST}"),
+                     reference="raw zenoh-python puts of the same bytes (congestion control BLOCK, as ours)", note=f"bursts of {BURST}"),
         Figure("pub/sub throughput, 10k small messages, received", median(ratios), "x",
                note=f"5 rounds, raw and ours in turn; {missing} not received; the receiving process's "
                "share of a loaded machine decides it", reference="raw zenoh-python puts of the same bytes",
