@@ -85,6 +85,20 @@ def test_parse_service_answers_without_publishing(wired):
     assert commands == []
 
 
+def test_a_parse_request_leaves_the_held_sentence_alone(wired):
+    """A sentence in the recogniser's band waits for its yes; a PARSE query (another client's
+    `benchtalk parse --connect`) between the two neither answers nor drops it."""
+    test, _, _, commands = wired
+    test.publish(UTTERANCE, Utterance(header=test.header(UTTERANCE, 10), text="put it in hole three",
+                                      confidence=0.6, accepted=False, turn=1))
+    assert commands[-1].reply == "Did you say: put it in hole three?"
+    parsed = test.request(PARSE, Utterance(header=test.header(PARSE, 11), text="yes", turn=7))
+    assert (parsed.turn, parsed.utterance, parsed.goals) == (7, "yes", "confirm")  # read as itself
+    test.publish(UTTERANCE, Utterance(header=test.header(UTTERANCE, 12), text="yes",
+                                      confidence=0.99, accepted=True, turn=2))
+    assert commands[-1].ok and commands[-1].utterance == "put it in hole three"
+
+
 def test_vocabulary_changes_republish_the_grammar(wired):
     test, _, grammars, _ = wired
     assert test.request(PARSE, Utterance(header=test.header(PARSE, 1),

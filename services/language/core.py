@@ -81,13 +81,17 @@ class LanguageCore:
                 self.examples[0]), error="not_understood")
 
     def parsed(self, utterance: Utterance, header: Header) -> ParsedCommand:
-        # "Did you say ...?" (services/language/confirm.py): a sentence the recogniser was
-        # unsure of is asked about, and read only after a yes.
+        """A turn of the dialogue. "Did you say ...?" (services/language/confirm.py): a
+        sentence the recogniser was unsure of is asked about, and read only after a yes."""
         step = self.confirmation.step(utterance)
         if step.utterance is None:
             return ParsedCommand(header=header, utterance=utterance.text[: self.config.max_chars],
                                  turn=utterance.turn, ok=False, reply=step.reply, error=step.error)
-        utterance = step.utterance
+        return self.read(step.utterance, header)
+
+    def read(self, utterance: Utterance, header: Header) -> ParsedCommand:
+        """An utterance read as it is, outside the dialogue (the PARSE service, `benchtalk
+        parse --connect`): a sentence held for its "yes" is neither used nor dropped."""
         u = self.understand(utterance.text, utterance.accepted)
         text = utterance.text
         if len(text) > self.config.max_chars:

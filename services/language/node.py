@@ -58,7 +58,7 @@ class LanguageNode:
         return self._last
 
     def on_parse(self, utterance: Utterance) -> ParsedCommand:
-        return self.core.parsed(utterance, self.bus.header(PARSE, utterance.header.stamp_ns))
+        return self.core.read(utterance, self.bus.header(PARSE, utterance.header.stamp_ns))
 
     def on_utterance(self, utterance: Utterance) -> None:
         parsed = self.core.parsed(utterance, self.bus.header(COMMAND, utterance.header.stamp_ns))
