@@ -114,20 +114,25 @@ def test_step_decoder_agrees_with_ctranslate2s(model, speaker):
 
 
 def test_log_mel_is_faster_whispers_features_less_the_floor(model, speaker, monkeypatch):
+    """Our features are faster-whisper's FeatureExtractor's (a test dependency only) with the
+    floor off, and lower where there is no speech with it on."""
+    from faster_whisper.feature_extractor import FeatureExtractor
+
     import services.asr.whisper as whisper
 
-    fe = model.features
+    fe = FeatureExtractor(feature_size=model.model.n_mels)
+    assert np.abs(whisper.mel_filters(model.model.n_mels) - fe.mel_filters).max() < 1e-7
     audio = speaker.render("put it in hole four", EN_US, noise=0.03)  # a -30 dB room
-    ours = whisper.log_mel(audio, fe)
+    ours = whisper.log_mel(audio, model.filters)
     assert ours.shape[1] % 100 == 0 and ours.shape[1] >= len(audio) // 160
     monkeypatch.setattr(whisper, "FLOOR_OVER", 0.0)
-    plain = whisper.log_mel(audio, fe)
+    plain = whisper.log_mel(audio, model.filters)
     reference = fe(audio.astype(np.float32) / 32768.0, padding=fe.n_samples)
     assert np.abs(plain - reference[:, :plain.shape[1]]).max() < 1e-5
     # the floor comes off where there is no speech (the 0.3 s before it), not off the speech
-    lead, loud = slice(0, 25), slice(None)
-    assert (ours[:, lead].mean() < plain[:, lead].mean() - 0.2)
-    assert ours[:, loud].max() == pytest.approx(plain[:, loud].max(), abs=0.01)
+    lead = slice(0, 25)
+    assert ours[:, lead].mean() < plain[:, lead].mean() - 0.2
+    assert ours.max() == pytest.approx(plain.max(), abs=0.01)
 
 
 def test_search_ends_once_the_best_sentence_is_ahead(model, speaker):
