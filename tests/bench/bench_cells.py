@@ -105,7 +105,7 @@ def run() -> list[Figure]:
             replies = list(peer.session.get(RAW_ECHO, payload=payload, timeout=5.0))
             assert replies and replies[0].ok is not None
 
-        t = interleave({"one": one, "two": two, "get": get}, rounds=8, per_round=10, warmup=4,
+        t = interleave({"one": one, "two": two, "get": get}, rounds=16, per_round=10, warmup=4,
                        balance_ms=0.0)
         busy_turns = busy.turns
     finally:

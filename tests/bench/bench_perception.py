@@ -11,8 +11,10 @@ from tests.bench.calibration import unit_ms
 from tests.bench.common import Figure, calibrated_figure, median, quantile
 
 TARGET_DETECT_MS = 100.0
-ROUNDS = 8
-PER_ROUND = 5
+ROUNDS = 12
+PER_ROUND = 10
+"""120 frames a scene: the p95 of 40 moved by 27 % between two runs (it was their second
+largest)."""
 
 
 def run() -> list[Figure]:

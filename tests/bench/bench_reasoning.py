@@ -131,7 +131,8 @@ def run() -> list[Figure]:
     with tempfile.TemporaryDirectory() as tmp:
         big = Path(tmp) / "big.yaml"
         big.write_text(dump_scene(large_scene))
-        large = turns(big, LARGE_LINES, kb, rounds=10, per_round=6)
+        # 20 rounds: with 10 the median of the per-round ratios moved by 30 % between runs
+        large = turns(big, LARGE_LINES, kb, rounds=20, per_round=10)
 
     raw = "raw zenoh-python get round trip (same router, another process)"
     query = "one pyswip query (findall, on the reasoner's Prolog thread)"

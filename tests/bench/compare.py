@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
         if key not in rb:
             continue
         a, b = ra[key]["measured"], rb[key]["measured"]
-        diff = b / a - 1.0 if a else float("inf")
+        diff = 0.0 if a == b else (b / a - 1.0 if a else float("inf"))
         worst = max(worst, abs(diff))
         mark = ""
         if abs(diff) * 100 > args.within:
