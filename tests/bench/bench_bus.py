@@ -13,7 +13,7 @@ import time
 from shared import messages as m
 from shared.bus import ZenohBus, zenoh_config
 from tests.bench.bus_peer import RAW_ECHO
-from tests.bench.common import Figure, interleave, iqr, median, ratio_figure
+from tests.bench.common import Figure, interleave, median, ratio_figure
 from tests.conftest import ROOT, Router, service_env, wait_alive
 
 TARGET_LAYER = 1.5
@@ -106,7 +106,7 @@ def run() -> list[Figure]:
             for _ in range(BURST):
                 put(m.PING.key, frame, congestion_control=block)
 
-        pub = interleave({"ours": publish_ours, "raw": publish_raw}, rounds=10, per_round=10, warmup=3)
+        pub = interleave({"ours": publish_ours, "raw": publish_raw}, rounds=30, per_round=10, warmup=3)
     finally:
         bus.close()
         peer.terminate()
@@ -119,16 +119,15 @@ def run() -> list[Figure]:
                      reference="raw zenoh-python get on the same key (our server answers)"),
         ratio_figure("publish small messages, time per message", pub, "ours", "raw", target=TARGET_PUBLISH,
                      reference="raw zenoh-python puts of the same bytes (congestion control BLOCK, as ours)", note=f"bursts of {BURST}"),
-        Figure("pub/sub throughput, 10k small messages, received", median(ratios), "x",
-               note=f"5 rounds, raw and ours in turn; {missing} not received; the receiving process's "
-               "share of a loaded machine decides it", reference="raw zenoh-python puts of the same bytes",
-               spread=iqr(ratios)),
         Figure("request/reply round trip, our layer, p50", t.median("ours"), "ms",
                note=f"p99 {t.p99('ours'):.3g} ms"),
         Figure("raw zenoh-python get round trip, p50", t.median("raw"), "ms",
                note=f"p99 {t.p99('raw'):.3g} ms"),
+        # information only: as a ratio to raw puts (0.68x to 0.93x over four runs) it measured
+        # the receiving process's share of the machine, not our layer
         Figure("pub/sub throughput through our layer", median(ours_rate), "msg/s",
-               note=f"raw puts {median(raw_rate):,.0f} msg/s"),
+               note=f"raw puts {median(raw_rate):,.0f} msg/s; ours / raw per round {median(ratios):.2f} "
+               f"(5 rounds, in turn); {missing} not received"),
     ]
 
 
