@@ -69,8 +69,9 @@ def default_model_path() -> Path:
 
 
 def speech_seconds(samples: np.ndarray) -> float:
-    """How long the utterance holds speech, first to last: 10 ms frames above the room's floor (the quietest tenth of the frames) by a third
-    of the way to the loud frames (the loudest twentieth), at least 3 dB and at most 15 dB.
+    """How long the utterance holds speech, first to last: 10 ms frames above the room's floor
+    (the quietest tenth of the frames) by a third of the way to the loud frames (the loudest
+    twentieth), at least 3 dB and at most 15 dB.
 
     A fixed 15 dB above the floor found no speech at all in a room with a -20 dB noise floor
     and a fraction of it at -30 dB (the speech there is 5 to 15 dB above the floor), and the
@@ -94,8 +95,8 @@ FLOOR_KEEP = 0.05
 """The room's floor taken off the mel spectrum (log_mel): per mel band, the FLOOR_QUANTILE-th
 percentile of the utterance's frames is the floor; FLOOR_OVER times it is subtracted from
 each frame's power, which keeps at least FLOOR_KEEP of its own. Chosen by hand on the tuning
-voices only (deploy/voices.split_voices; right commands of 168, beam 8): none 110, (2, 0.05)
-116, (3, 0.02) 114, (2, 0.02, 20th percentile) 106."""
+voices only (deploy/voices.split_voices; right commands of 168, beam 8, before STOP_MARGIN):
+none 110, (2, 0.05) 116, (3, 0.02) 114, (2, 0.02, 20th percentile) 106."""
 
 
 N_FFT = 400
@@ -153,9 +154,8 @@ def log_mel(samples: np.ndarray, filters: np.ndarray) -> np.ndarray:
 class WhisperModel:
     """The loaded weights, tokenizer and mel filters (a start-up resource): the encoder
     in CTranslate2 (threads: its intra-op threads), the decoder step by step in numpy
-    (decoder.py; decoder_threads: its BLAS threads, 1 by default: its products are small, and
-    on 2 cores shared with the other services a second thread waited for more than it gave,
-    measured in the README's Speech section)."""
+    (decoder.py; decoder_threads: its BLAS threads, 1 by default: on a quiet machine 2 were a
+    quarter faster, on a busy one 1 was three times faster; README, Speech)."""
 
     def __init__(self, path: str | Path | None = None, threads: int = 2, decoder_threads: int = 1):
         import ctranslate2
@@ -215,8 +215,8 @@ class WhisperModel:
         # CTranslate2 returns the forced prefix's logits row by row (row i: the distribution
         # of token i); max_length counts in half steps there, hence 2 * (k + 1) + 2.
         res = model.generate(batch, [list(SOT) + list(p) for p in prefixes], beam_size=1,
-                                  max_length=2 * (longest + 1) + 2, return_logits_vocab=True,
-                                  suppress_blank=False, suppress_tokens=[])
+                             max_length=2 * (longest + 1) + 2, return_logits_vocab=True,
+                             suppress_blank=False, suppress_tokens=[])
         rows = []
         for p, r in zip(prefixes, res):
             logits = np.asarray(r.logits[0], dtype=np.float64)
