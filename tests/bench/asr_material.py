@@ -71,16 +71,17 @@ def said(voices, extra: tuple[str, ...] = ("yes", "no")):
 
 
 def collect(voices, progress: bool = True, extra: tuple[str, ...] = ("yes", "no"),
-            config=None) -> list[Record]:
-    """Each voice says its sentences and `extra` (said); both engines decode each (with
-    config's settings, the tuned ones by default)."""
+            config=None, rendered=None) -> list[Record]:
+    """Each voice says its sentences and `extra` (said, or `rendered`: what said gave once
+    already); both engines decode each (with config's settings, the tuned ones by default)."""
     from itertools import groupby
 
     from services.asr.whisper import speech_seconds
 
     config, ps, wh = engines(config)
     out: list[Record] = []
-    for voice, items in groupby(said(voices, extra), key=lambda item: item[0]):
+    items_said = said(voices, extra) if rendered is None else rendered
+    for voice, items in groupby(items_said, key=lambda item: item[0]):
         t_voice = time.perf_counter()
         mine = []
         for _, text, kind, audio in items:

@@ -65,15 +65,16 @@ def choose_thresholds(probs, labels, oog, strict) -> dict:
             "strict": round(min(0.999, max(accept, worst + 0.001)), 3)}
 
 
-def right_by_power(voices) -> dict[float, int]:
-    """Right commands and answers on these voices, Whisper decoding with each of POWERS."""
+def right_by_power(rendered) -> dict[float, int]:
+    """Right commands and answers among the rendered sentences (asr_material.said), Whisper
+    decoding with each of POWERS."""
     from types import SimpleNamespace
 
-    from tests.bench.asr_material import decode, engines, meaning, said
+    from tests.bench.asr_material import decode, engines, meaning
 
     _, _, wh = engines()
     right = right_of(meaning())
-    audio = [(SimpleNamespace(said=text, kind=kind), a) for _, text, kind, a in said(voices)
+    audio = [(SimpleNamespace(said=text, kind=kind), a) for _, text, kind, a in rendered
              if kind in ("command", "answer")]
     out = {}
     for power in POWERS:
@@ -161,7 +162,7 @@ def main(argv=None) -> int:
 
     from deploy.voices import SPLIT_SEED, split_voices
     from services.asr.config import TUNED_PATH, AsrConfig
-    from tests.bench.asr_material import collect
+    from tests.bench.asr_material import collect, said
 
     ap = argparse.ArgumentParser(prog="python -m tests.bench.tune_asr")
     ap.add_argument("--write", action="store_true", help="write services/asr/tuned.json")
@@ -171,9 +172,11 @@ def main(argv=None) -> int:
     if args.cache and Path(args.cache).is_file():
         by_power, best_power, records = pickle.loads(Path(args.cache).read_bytes())
     else:
-        by_power = right_by_power(tuning)
+        rendered = list(said(tuning))  # once: the power search and the records hear the same
+        by_power = right_by_power(rendered)
         best_power = max(POWERS, key=lambda p: (by_power[p], -abs(p - 1.0)))
-        records = collect(tuning, config=replace(AsrConfig(), whisper_length_power=best_power))
+        records = collect(tuning, config=replace(AsrConfig(), whisper_length_power=best_power),
+                          rendered=rendered)
         if args.cache:
             Path(args.cache).write_bytes(pickle.dumps((by_power, best_power, records)))
     out = tune(records, by_power, best_power)
