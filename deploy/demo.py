@@ -58,32 +58,36 @@ class Driver:
         self.heard: list[m.Utterance] = []
         if not text:
             from deploy.talk import Talker
-            from deploy.voices import PIPER_VOICES, slower
+            from deploy.voices import DEMO_VOICE, slower, voice_named
 
-            # the user's voice (default piper's, the clearest for pocketsphinx: README,
-            # Speech); the robot answers in espeak-ng's. A line the robot did not catch is said
-            # again, slower, as a person would; "Did you say ...?" (the whisper or fused
-            # engine's confirmation band) is answered yes or no.
-            voice = voice or PIPER_VOICES[0]
+            # the user's voice (default deploy.voices.DEMO_VOICE); the robot answers in
+            # espeak-ng's. A line the robot did not catch is said again, slower, as a person
+            # would; "Did you say ...?" (the whisper or fused engine's confirmation band) is
+            # answered yes or no.
+            voice = voice or voice_named(DEMO_VOICE)
             self._talkers = [Talker(bus, voice=v) for v in (voice, slower(voice))]
 
-    def say(self, line: str, echo=lambda text: None) -> m.Reply:
+    def say(self, line: str, echo=lambda text: None, tries: int = 3) -> m.Reply:
+        """The robot's reply to `line`; a line it did not catch, or heard wrong, is said again
+        (slower), up to `tries` times in all, as a person would."""
         reply = self._say_once(line, 0)
-        if not self.text and reply.kind == "not_caught" and not reply.text.startswith("Did you say: "):
+        for _ in range(tries - 1):
+            if self.text:
+                break
+            if reply.text.startswith("Did you say: "):
+                # the recogniser's confirmation band: yes when it heard the line (as a person
+                # answers: by the words that carry the command, not by "a" for "the"), else no
+                echo(f"robot: {reply.text}")
+                right = _content(reply.text.removeprefix("Did you say: ").rstrip("?")) == _content(line)
+                echo(f"user:  {'yes' if right else 'no'}")
+                reply = self._say_once("yes" if right else "no", 0)
+                if right:
+                    break
+            elif reply.kind != "not_caught":
+                break
             echo(f"robot: {reply.text}")
             echo(f"user:  {line} (again, slower)")
             reply = self._say_once(line, 1)
-        if not self.text and reply.text.startswith("Did you say: "):
-            # the recogniser's confirmation band: yes when it heard the line, else no and again
-            echo(f"robot: {reply.text}")
-            plain = lambda t: " ".join(t.lower().replace(".", " ").replace(",", " ").split())
-            right = plain(reply.text.removeprefix("Did you say: ").rstrip("?")) == plain(line)
-            echo(f"user:  {'yes' if right else 'no'}")
-            reply = self._say_once("yes" if right else "no", 0)
-            if not right:
-                echo(f"robot: {reply.text}")
-                echo(f"user:  {line} (again, slower)")
-                reply = self._say_once(line, 1)
         return reply
 
     def _say_once(self, line: str, voice: int) -> m.Reply:
@@ -95,6 +99,15 @@ class Driver:
             self.heard.append(self._talkers[voice].say(line, turn=turn, stamp_ns=wall_ns(),
                                                       timeout=self.timeout))
         return self.conv.reply_to(turn)
+
+
+ARTICLES = ("a", "an", "the")
+
+
+def _content(text: str) -> tuple[str, ...]:
+    """A line's words, lower case, without punctuation and articles."""
+    words = text.lower().replace(".", " ").replace(",", " ").replace("?", " ").split()
+    return tuple(w for w in words if w not in ARTICLES)
 
 
 def run_dialogue(d: dialogues.Dialogue, specs: list[ServiceSpec], values: dict[str, str],
@@ -118,7 +131,8 @@ def run_dialogue(d: dialogues.Dialogue, specs: list[ServiceSpec], values: dict[s
             if driver.heard:
                 heard = driver.heard[-1]
                 echo(f"heard: {heard.text!r} (confidence {heard.confidence:.2f})" if heard.accepted
-                     else "heard: nothing the grammar accepts")
+                     else f"heard, not sure: {heard.text!r} (confidence {heard.confidence:.2f})"
+                     if heard.text else "heard: nothing the grammar accepts")
             outcome.replies.append(reply)
             echo(f"robot: {reply.text}" + (f" {reply.clarification}" if reply.clarification else ""))
             for c in reply.done:
@@ -176,8 +190,9 @@ def _picture(bus, path: Path, echo) -> None:
 def run(out: Path, text: bool = False, serve: bool = False, only: list[str] | None = None,
         scene: Path = PAPER_SCENE, echo=print, perceive: bool = False, voice=None,
         asr_engine: str | None = None) -> int:
-    """voice: the user's (deploy.voices.Voice; default piper joe); asr_engine: the asr
-    service's recogniser (default its own, pocketsphinx)."""
+    """voice: the user's (deploy.voices.Voice; default deploy.voices.DEMO_VOICE); asr_engine:
+    the asr service's recogniser (default the service's own, pocketsphinx; `benchtalk demo`
+    passes deploy.voices.DEMO_ENGINE)."""
     out.mkdir(parents=True, exist_ok=True)
     values = {"endpoint": free_endpoint(), "scene": str(Path(scene).resolve()), "out": str(out)}
     all_specs = load_stack(perceive=perceive)
@@ -229,17 +244,22 @@ def _demo(args) -> int:
         print("--record re-records the committed fixtures, which are made without --perceive",
               file=sys.stderr)
         return 2
-    voice = None
-    if args.voice:
-        from deploy.voices import voice_named
+    from deploy.voices import DEMO_ENGINE, RECORD_ENGINE, RECORD_VOICE, voice_named
 
+    if args.record and args.asr_engine not in (None, RECORD_ENGINE):
+        print(f"--record makes the committed fixtures, which replay with the asr service's default "
+              f"engine: --asr-engine {RECORD_ENGINE} only", file=sys.stderr)
+        return 2
+    voice = RECORD_VOICE if args.record else None
+    if args.voice:
         try:
             voice = voice_named(args.voice)
         except KeyError as exc:
             print(exc.args[0], file=sys.stderr)
             return 2
+    engine = args.asr_engine or (RECORD_ENGINE if args.record else DEMO_ENGINE)
     code = run(out, text=args.text, serve=args.serve, only=args.only.split(",") if args.only else None,
-               perceive=args.perceive, voice=voice, asr_engine=args.asr_engine)
+               perceive=args.perceive, voice=voice, asr_engine=engine)
     if args.record and code == 0:
         # re-recording the committed fixtures is this explicit step, never a test's side effect
         target = Path(args.record)
@@ -263,9 +283,11 @@ def register(sub) -> None:
                         "end state is checked on the sim's truth")
     p.add_argument("--voice", default=None, metavar="LABEL",
                    help="the user's voice, by its label in deploy/voices.py (e.g. 'espeak "
-                        "en-029+klatt 175wpm pitch 30'; default piper joe x1)")
+                        "en-029+klatt 175wpm pitch 30'; default deploy.voices.DEMO_VOICE, with "
+                        "--record piper joe x1)")
     p.add_argument("--asr-engine", default=None, choices=("pocketsphinx", "whisper", "fused"),
-                   help="the asr service's recogniser (default pocketsphinx)")
+                   help="the asr service's recogniser (default whisper, with --record "
+                        "pocketsphinx)")
     p.add_argument("--record", default=None, metavar="DIR",
                    help="after a successful run, copy the dialogues' recordings into DIR "
                         "(make record: into recordings/)")

@@ -302,6 +302,20 @@ def voice_pool() -> tuple[Voice, ...]:
     return tuple(v for v in pool if v not in known)
 
 
+DEMO_VOICE = "espeak en-gb-x-gbclan+m2 130wpm pitch 60"
+"""`make demo`'s user: a voice of the test half of split_voices() (no threshold, prior or weight
+saw it), espeak-ng, in a quiet room; chosen as the test half's first voice in a quiet room
+with no reverberation that is not en-029+klatt, which no engine hears well enough yet
+(README, Speech)."""
+DEMO_ENGINE = "whisper"
+"""`make demo`'s recogniser: the best of the three on the test voices (README, Speech)."""
+RECORD_VOICE = PIPER_VOICES[0]
+RECORD_ENGINE = "pocketsphinx"
+"""The committed recordings' user and recogniser (`make record`). Replay decodes their audio
+again with the asr service's default engine, pocketsphinx, whose decoding is the same on
+every CPU; Whisper's float32 confidences differ in their last bits across BLAS kernels."""
+
+
 def slower(voice: Voice, factor: float = 0.85) -> Voice:
     """The same voice, speaking slower (a line said again, as a person would)."""
     from dataclasses import replace

@@ -9,6 +9,7 @@ import random
 import pytest
 
 from services.asr import fsg
+from shared.english import ARTICLES, indefinite_article
 from shared.jsgf import Jsgf, JsgfError
 from services.asr.engines import derive_pronunciation
 from deploy.voices import COMMANDS, OUT_OF_GRAMMAR
@@ -142,12 +143,18 @@ def test_sentences_of_the_automaton_parse(language):
         assert result.ok or result.error not in ("not_understood",), (text, result)
 
 
-def test_automaton_takes_every_sentence_of_the_jsgf(language):
+def _articles_agree(words: list[str]) -> bool:
+    return all(indefinite_article(nxt) == w for w, nxt in zip(words, words[1:]) if w in ARTICLES)
+
+
+def test_automaton_takes_every_sentence_of_the_jsgf_whose_articles_agree(language):
+    """Exactly: a sentence of the JSGF is in the automaton iff each "a"/"an" is the one the
+    next word takes (the JSGF lets "an" stand before any word)."""
     start, _, dfa = language
     g = Jsgf.parse(start.jsgf)
     rng = random.Random(11)
-    made = 0
-    for _ in range(400):
+    made = disagreeing = 0
+    for _ in range(600):
         try:
             words = g.generate(rng)
         except JsgfError:  # a choice that ran into <VOID> or too deep: draw again
@@ -155,8 +162,22 @@ def test_automaton_takes_every_sentence_of_the_jsgf(language):
         if len(words) > 30:
             continue
         made += 1
-        assert dfa.accepts(words), " ".join(words)
-    assert made > 200
+        disagreeing += not _articles_agree(words)
+        assert dfa.accepts(words) == _articles_agree(words), " ".join(words)
+    assert made > 200 and disagreeing > 3
+    assert dfa.accepts("pick up a yellow object".split())
+    assert not dfa.accepts("pick up an yellow object".split())
+    assert dfa.accepts("pick up an object".split()) and not dfa.accepts("pick up a object".split())
+
+
+def test_articles_agree_on_a_small_grammar():
+    d = fsg.compile_jsgf("#JSGF V1.0;\ngrammar g;\npublic <s> = take (a | an) (apple | pear | one | hour) [and (a | an) egg];")
+    taken = {" ".join(w) for w in (["take", a, n] + tail for a in ("a", "an") for n in ("apple", "pear", "one", "hour")
+                                    for tail in ([], ["and", "a", "egg"], ["and", "an", "egg"]))
+             if d.accepts(w)}
+    assert taken == {"take an apple", "take a pear", "take a one", "take an hour",
+                     "take an apple and an egg", "take a pear and an egg", "take a one and an egg",
+                     "take an hour and an egg"}
 
 
 def test_compound_and_plural_pronunciations():

@@ -306,6 +306,10 @@ def test_voice_split_is_fixed_disjoint_and_new():
     assert len(set(labels)) == len(labels)
     v = test[0]
     assert sentences_for(v) == sentences_for(v)
+    from deploy.voices import DEMO_VOICE, voice_named
+
+    demo = voice_named(DEMO_VOICE)
+    assert demo.engine == "espeak" and demo in test  # make demo's user: never tuned on
 
 
 def test_voices_by_label_and_slower():

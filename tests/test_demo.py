@@ -31,3 +31,23 @@ def test_dialogue_through_the_stack_on_the_perceived_scene(name, tmp_path):
     assert {"benchtalk/sim/truth", "benchtalk/sim/scene", "benchtalk/motion/trajectory"} <= keys
     assert "benchtalk/sim/rgbd" not in keys
     assert {r.msg.header.source for r in recorded if r.key == "benchtalk/sim/scene"} == {"perception"}
+
+
+def test_a_confirmation_is_answered_by_the_words_that_carry_the_command():
+    same = demo._content
+    assert same("Pick up a yellow object.") == same("pick up the yellow object")
+    assert same("It is on the left of a cassette.") == same("it is on the left of the cassette")
+    assert same("Put it in hole three") != same("put it in hole four")
+    assert same("Pick up a yellow object.") != same("pick up a yellow objects")
+
+
+@pytest.mark.integration
+def test_the_second_dialogue_spoken_in_the_demo_voice(tmp_path):
+    """`make demo`'s own path: the user's lines spoken by deploy.voices.DEMO_VOICE (a test voice,
+    espeak-ng) into the asr service running DEMO_ENGINE; the dialogue that failed while the
+    grammar let "an" stand before "yellow" (it was heard "pick up an yellow object")."""
+    from deploy.voices import DEMO_ENGINE
+
+    lines: list[str] = []
+    assert demo.run(tmp_path, only=["dialogue-2"], echo=lines.append, asr_engine=DEMO_ENGINE) == 0, \
+        "\n".join(lines)

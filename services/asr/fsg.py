@@ -5,7 +5,8 @@ language grammar (references unrolled three levels deep, each level referring to
 several times) grows to millions of states and exhausts memory. Here each rule is compiled
 once, bottom up, into a minimal DFA, and a reference inlines the referenced rule's minimal
 DFA; minimising again after each rule keeps every step small. The result accepts exactly the
-sentences of the JSGF (weights and tags are ignored), and its size is the language's own.
+sentences of the JSGF (weights and tags are ignored) whose "a"/"an" agrees with the word after
+it, and its size is the language's own.
 
 Supported JSGF: sequences, `|`, `( )`, `[ ]`, `*`, `+`, rule references, <NULL>, <VOID>,
 quoted tokens, weights and tags (ignored). Right recursion of a rule to itself
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from shared.english import ARTICLES, indefinite_article
 from shared.jsgf import Alt, Jsgf, JsgfError, Opt, Rep, RuleRef, Seq, Word
 
 GrammarError = JsgfError
@@ -269,8 +271,33 @@ def _refs(e) -> list[str]:
     return []
 
 
+def articles_agree(d: Dfa) -> Dfa:
+    """The sentences of `d` in which every "a"/"an" is the one the next word takes
+    (shared.english), as a minimal DFA: the product of `d` with the three states "after a",
+    "after an", "after anything else"."""
+    index: dict[tuple[int, str | None], int] = {(0, None): 0}
+    arcs: list[dict] = [{}]
+    todo = [(0, None)]
+    while todo:
+        s, last = todo.pop()
+        here = arcs[index[(s, last)]]
+        for w, t in d.arcs[s].items():
+            if last is not None and indefinite_article(w) != last:
+                continue
+            nxt = (t, w if w in ARTICLES else None)
+            if nxt not in index:
+                index[nxt] = len(arcs)
+                arcs.append({})
+                todo.append(nxt)
+            here[w] = index[nxt]
+    finals = frozenset(i for (s, _), i in index.items() if s in d.finals)
+    return minimize(Dfa(tuple(arcs), finals))
+
+
 def compile_jsgf(grammar: Jsgf | str) -> Dfa:
-    """The minimal DFA of the grammar's public rules (all of them, as alternatives)."""
+    """The minimal DFA of the grammar's public rules (all of them, as alternatives), keeping
+    the sentences whose articles agree with the next word (articles_agree): what a recogniser
+    may hear."""
     if isinstance(grammar, str):
         grammar = Jsgf.parse(grammar)
     rules = {name: _plain(body) for name, body in grammar.rules.items()}
@@ -278,4 +305,4 @@ def compile_jsgf(grammar: Jsgf | str) -> Dfa:
     while top in rules:
         top += "_"
     rules[top] = Alt(tuple(RuleRef(p) for p in grammar.public_rules()))
-    return compile_rule(rules, top, {})
+    return articles_agree(compile_rule(rules, top, {}))

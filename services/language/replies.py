@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from services.language.lexicon import Lexicon
 from services.language.semantics import NOUNS, PLURAL
+from shared.english import indefinite_article
 
 EXAMPLES: tuple[str, ...] = (
     "pick up a {c} object",
@@ -43,10 +44,6 @@ QUOTE_WORDS = 12
 MAX_SHOWN_WORD = 24
 
 
-def article(word: str) -> str:
-    return "an" if word[:1] in "aeiou" else "a"
-
-
 def fill(template: str, lexicon: Lexicon) -> str:
     """An example with the vocabulary's words: 'red' and 'cubic' when known, else the first
     colour / shape / property word, else without an attribute."""
@@ -71,7 +68,7 @@ def fill(template: str, lexicon: Lexicon) -> str:
     out: list[str] = []
     for w in text.split():  # a / an before the word that now follows
         if out and out[-1] in ("a", "an"):
-            out[-1] = article(w)
+            out[-1] = indefinite_article(w)
         out.append(w)
     return " ".join(out)
 
@@ -148,7 +145,7 @@ def _articles(words: tuple[str, ...]) -> tuple[str, ...]:
     out = list(words)
     for i in range(len(out) - 1):
         if out[i] in ("a", "an"):
-            out[i] = article(out[i + 1])
+            out[i] = indefinite_article(out[i + 1])
     return tuple(out)
 
 

@@ -1,0 +1,25 @@
+"""English facts the services share: which indefinite article a word takes.
+
+The replies write "a"/"an" by it, and the recognisers hear only sentences that follow it
+(services/asr/fsg.py): a grammar that lets "an" stand before any word lets a recogniser hear
+"pick up an yellow object" for "pick up a yellow object" and send it on as a new sentence.
+By the word's first sound, as far as its spelling tells it: a vowel letter, except where the
+word starts with a "y"/"w" sound ("one", "unit", "European"); a consonant letter, except a
+silent "h" ("hour").
+"""
+
+from __future__ import annotations
+
+ARTICLES = ("a", "an")
+_VOWEL_LETTER_CONSONANT_SOUND = ("one", "once", "uni", "use", "usu", "ute", "eu", "ewe", "ufo")
+_SILENT_H = ("hour", "honest", "honour", "honor", "heir")
+
+
+def indefinite_article(word: str) -> str:
+    """"a" or "an" before `word` (lower case)."""
+    w = word.lower()
+    if w.startswith(_SILENT_H):
+        return "an"
+    if w[:1] in ("a", "e", "i", "o", "u") and not w.startswith(_VOWEL_LETTER_CONSONANT_SOUND):
+        return "an"
+    return "a"
