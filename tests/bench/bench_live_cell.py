@@ -6,11 +6,15 @@ Timed from the SceneEdit request leaving this process to the reasoner's reply to
 arriving (the reasoner replies after its knowledge base has taken the edit, so the reply is
 the facts being updated, said): the sim's check, the MjSpec edit and recompile, its
 SceneState and SceneEditResult, the reasoner's retract/assert. Edits alternate: take a part
-away, put it back where it was (both recompile the model). Interleaved with a raw
-zenoh-python get round trip to another process through the same router (the reference:
-the edit's own bus traffic is about two and a half of those). No target: what the recompile
-costs against a round trip depends on the scene's size and the machine, and no figure of it
-was measured before this run to set one from; p50 and p99 are given as information.
+away, put it back where it was (both recompile the model).
+
+The reference, interleaved with it: the same edits applied in this process to a SimCore of
+the same scene (services.sim.edits.apply_edit: the check, the MjSpec edit and recompile), so
+the ratio is what the services, the bus and the reasoner add to the sim's own work. A raw
+zenoh-python get round trip to another process through the same router is timed beside them,
+as information (it was the reference once: the edit is mostly compute, and a round trip moved
+by 50 % from run to run while the edit held). No target: no figure of the ratio was measured
+before to set one from; p50 and p99 are given as information.
 """
 
 from __future__ import annotations
@@ -24,7 +28,13 @@ from deploy.chat import Conversation
 from shared.terms import Term, render
 from shared import messages as m
 from shared.bus import ZenohBus, zenoh_config
+from shared.bus import Stamper
 from shared.scene import PAPER_SCENE, dump_scene, load_scene, random_scene
+from shared.scene_edits import parse_edit_line
+from services.sim.cell import build_cell
+from services.sim.config import SimConfig
+from services.sim.core import SimCore
+from services.sim.edits import apply_edit
 from tests.bench.bus_peer import RAW_ECHO
 from tests.bench.common import Figure, Timings, interleave, ratio_figure, stop
 from tests.conftest import ROOT, Router, service_env, wait_alive
@@ -64,7 +74,19 @@ def edits(scene_path: Path, part: m.SceneObject, rounds: int, per_round: int) ->
             replies = list(bus.session.get(RAW_ECHO, payload=payload, timeout=5.0))
             assert replies and replies[0].ok is not None
 
-        t = interleave({"edit": edit, "get": raw_get}, rounds=rounds, per_round=per_round, warmup=4)
+        local = SimCore(build_cell(load_scene(scene_path)), SimConfig(), Stamper("bench"))
+        local_done = [0]
+
+        def local_edit() -> None:
+            line = lines[local_done[0] % 2]
+            local_done[0] += 1
+            edit = parse_edit_line(line, bus.header(m.SCENE_EDIT, 0), f"local.e{local_done[0]}")
+            result, _ = apply_edit(local, edit)
+            if not result.ok:
+                raise AssertionError(f"an in-process edit of the benchmark was refused: {result.reason}")
+
+        t = interleave({"edit": edit, "local": local_edit, "get": raw_get}, rounds=rounds,
+                       per_round=per_round, warmup=4)
         if done[0] % 2:  # the part is away: put it back, so the facts hold the whole scene
             edit()
         facts = bus.request(m.FACTS, m.FactsRequest(header=bus.header(m.FACTS, 0))).facts
@@ -84,13 +106,14 @@ def run() -> list[Figure]:
         big = Path(tmp) / "live-cell-200.yaml"
         big.write_text(dump_scene(large_scene))
         large, n_large = edits(big, large_scene.get("O0"), rounds=8, per_round=8)
-    raw = "raw zenoh-python get round trip (same router, another process)"
+    local = "the same edit applied to a SimCore in this process (check, MjSpec edit, recompile)"
     figures = []
     for label, t, n in (("paper scene", small, n_small), ("200 objects", large, n_large)):
         figures += [
-            ratio_figure(f"edit on the bus -> reasoner's facts updated, {label}, p50, in raw round trips",
-                         t, "edit", "get", reference=raw,
-                         note=f"remove / add back a part, alternately; {n} objects in the facts"),
+            ratio_figure(f"edit on the bus -> reasoner's facts updated, {label}, p50, in in-process sim edits",
+                         t, "edit", "local", reference=local,
+                         note=f"remove / add back a part, alternately; {n} objects in the facts; "
+                              f"the in-process edit {t.median('local'):.3g} ms"),
             Figure(f"edit on the bus -> reasoner's facts updated, {label}, p50", t.median("edit"), "ms",
                    note=f"p99 {t.p99('edit'):.3g} ms"),
             Figure(f"edit on the bus -> reasoner's facts updated, {label}, p99", t.p99("edit"), "ms"),
