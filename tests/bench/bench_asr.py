@@ -280,10 +280,10 @@ def figures(rows: list[Row], latency: Latency) -> list[Figure]:
                            note=f"decode time over the audio's duration ({r.audio_s:.0f} s)"))
         if default and r.paired:
             # An absolute target (10x faster than speech) checked against the calibration:
-            # the factor as it would be on the README's machine.
+            # the factor as it would be on the reference machine.
             figs.append(Figure(f"{base}: real-time factor against the calibration",
                                median(r.paired) * REFERENCE_UNIT_MS, "x", TARGET_RTF, "lower",
-                               note="as on the README's machine",
+                               note="as on the reference machine",
                                reference="each decode's factor over the calibration unit timed "
                                "just before it, the median", spread=tuple(
                                    x * REFERENCE_UNIT_MS for x in iqr(r.paired))))

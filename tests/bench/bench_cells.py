@@ -3,6 +3,9 @@ service its own process) with a second cell on the same router idle, against the
 while the second cell is busy with turns of its own the whole time (its own four services, its
 own keys: benchtalk/b/...). Timed interleaved in the same run (one cell, two cells, one cell,
 ...), so the ratio is what the second busy cell costs the first on this machine and router.
+A raw zenoh-python get round trip is timed beside them, as information: the turn in raw round
+trips (it was a ratio row, with no target) moved by 47 % between two runs on a host whose
+speed swung by 2x within a run, while the turn against the same turn held within 4 %.
 """
 
 from __future__ import annotations
@@ -124,8 +127,8 @@ def run() -> list[Figure]:
                      note=f"'{said}', alternately; cell b said {busy_turns} turns meanwhile"),
         Figure("text turn, two busy cells on one router / one cell, p99", p99_two / p99_one, "x",
                reference=same, note=f"p99 {p99_two:.3g} ms / {p99_one:.3g} ms"),
-        ratio_figure("text turn, one cell of two, p50, in raw round trips", t, "one", "get",
-                     reference="raw zenoh-python get round trip (same router, another process)"),
+        Figure("raw zenoh-python get round trip (same router, another process), p50",
+               t.median("get"), "ms"),
         Figure("text turn, one cell (the other idle), p50", t.median("one"), "ms",
                note=f"p99 {p99_one:.3g} ms"),
         Figure("text turn, two cells busy at once, p50", t.median("two"), "ms",

@@ -1,7 +1,7 @@
 """perception: per 640x480 frame of the cell's RGB-D camera, the render (colour + depth, the
 sim's) and the detection (services/perception/core.detect: everything from the depth image to
 named, measured objects), on the paper's scene and a dense 5x5 tray; the detection's p95
-against the calibration (target 100 ms on the README's machine), render + detect p50/p95 as
+against the calibration (target 100 ms on the reference machine), render + detect p50/p95 as
 information. Frames of a few renders are detected in turn with the calibration unit timed
 between rounds, so a loaded machine slows both alike."""
 

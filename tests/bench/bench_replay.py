@@ -54,14 +54,14 @@ def run() -> list[Figure]:
     without = [recorded_s / f for f in feeds]
     whole = [recorded_s / (s + f) for s, f in zip(starts, feeds)]
     # An absolute target (the session's own pace): checked against the calibration, i.e. the
-    # speed-up as it would be on the README's machine (a unit timed after each replay).
+    # speed-up as it would be on the reference machine (a unit timed after each replay).
     calibrated = [recorded_s / (f * REFERENCE_UNIT_MS / u) for f, u in zip(feeds, units)]
     ref = f"the recorded duration ({recorded_s:.1f} s)"
     note = (f"{RECORDING.name}: {len(records)} messages, {inputs} of them inputs (the user's audio), "
             f"{outputs} outputs replayed; {ROUNDS} rounds")
     return [
         Figure("replay speed-up over the recorded session, start-up excluded, against the calibration",
-               median(calibrated), "x", TARGET_SPEEDUP, "higher", note=note + "; as on the README's machine",
+               median(calibrated), "x", TARGET_SPEEDUP, "higher", note=note + "; as on the reference machine",
                reference=ref + " x the calibration unit, timed after each replay", spread=iqr(calibrated)),
         Figure("replay speed-up over the recorded session, start-up excluded", median(without), "x",
                note="on this machine, as loaded", spread=iqr(without)),

@@ -11,7 +11,7 @@ from tests.bench.common import Figure, interleave, median, ratio_figure, samples
 
 TARGET_CELL = 60.0
 """The compass asks the sim for >= 5x real time: with 2 ms steps, at most 400 us per step of
-the cell. The bare robot steps in about 6.5 us on the README's machine (this benchmark, the
+the cell. The bare robot steps in about 6.5 us on the reference machine (this benchmark, the
 calibration's MuJoCo line), so the cell may cost at most ~60 bare-robot steps."""
 BATCH = 50
 """mj_step calls per timed call."""

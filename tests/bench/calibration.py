@@ -16,7 +16,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-REFERENCE_MACHINE = "Linux x86_64, 2 cores, AMD EPYC, Python 3.11.2 (the README's table)"
+REFERENCE_MACHINE = ("Linux x86_64, 2 cores, AMD EPYC, Python 3.11.2: the machine the README's tables were "
+                     "made on until 2026-12-17 06:04 UTC (run F), the targets' \"reference machine\"")
 REFERENCE_UNIT_MS = 30.2
 """python_unit() in ms on REFERENCE_MACHINE at its least loaded: the fastest calibration seen
 there on 2026-12-16 (10M additions in 0.302 s; under the other agents' builds it took up to

@@ -145,9 +145,9 @@ def calibrated_figure(name: str, values_ms: list[float], units_ms: list[float], 
                       note: str = "", pooled: list[list[float]] | None = None, q: float = 0.99) -> Figure:
     """A time whose target only makes sense in absolute terms, checked against the calibration:
     each value over the calibration unit timed next to it (tests/bench/calibration.py), the
-    target the absolute one over the unit on the README's machine. `measured` is in units
+    target the absolute one over the unit on the reference machine. `measured` is in units
     (the median over rounds; with `pooled`, every round's samples over that round's unit,
-    pooled, at quantile q); the note gives what that is on the README's machine."""
+    pooled, at quantile q); the note gives what that is on the reference machine."""
     from tests.bench.calibration import REFERENCE_UNIT_MS, UNIT_ADDITIONS
 
     per = [v / u for v, u in zip(values_ms, units_ms)]
@@ -155,7 +155,7 @@ def calibrated_figure(name: str, values_ms: list[float], units_ms: list[float], 
         value = median(per)
     else:
         value = quantile([x / u for xs, u in zip(pooled, units_ms) for x in xs], q)
-    said = f"{value * REFERENCE_UNIT_MS:.3g} ms on the README's machine"
+    said = f"{value * REFERENCE_UNIT_MS:.3g} ms on the reference machine"
     if target_ms is not None:
         said += f", target {target_ms:g} ms there"
     return Figure(name, value, "x", None if target_ms is None else target_ms / REFERENCE_UNIT_MS, "lower",
