@@ -304,9 +304,9 @@ def voice_pool() -> tuple[Voice, ...]:
 
 DEMO_VOICE = "espeak en-gb-x-gbclan+m2 130wpm pitch 60"
 """`make demo`'s user: a voice of the test half of split_voices() (no threshold, prior or weight
-saw it), espeak-ng, in a quiet room; chosen as the test half's first voice in a quiet room
-with no reverberation that is not en-029+klatt, which no engine hears well enough yet
-(README, Speech)."""
+saw it), espeak-ng, in a quiet room: one of the two such voices tried by hand before the
+article agreement (the demo failed in both then), not chosen by running the demo in every
+voice. README, Speech, has how the demo fares in each espeak-ng test voice."""
 DEMO_ENGINE = "whisper"
 """`make demo`'s recogniser: the best of the three on the test voices (README, Speech)."""
 RECORD_VOICE = PIPER_VOICES[0]
