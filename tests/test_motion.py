@@ -591,7 +591,7 @@ def test_a_failed_step_stops_the_execution_and_drops_the_rest(arm):
 
 
 def test_a_step_the_sim_never_reports_fails_after_its_timeout(arm):
-    h = Harness(arm)
+    h = Harness(arm, resend_every=0)
     _queue_two(h)
     h.ask("execute")
     wait = h.core.wait
@@ -601,6 +601,39 @@ def test_a_step_the_sim_never_reports_fails_after_its_timeout(arm):
     assert clock.advance(0.02) == 1
     assert h.events()[-1][1] == "failed" and "did not report step 0" in h.got[MOTION_EVENT.key][-1].detail
     assert h.core.wait is None and h.core.queued() == ()
+    assert len(h.got[TRAJECTORY.key]) == 1
+
+
+def test_an_unanswered_step_is_sent_again_until_the_sim_answers_or_the_timeout(arm):
+    """A trajectory or its event lost on the way (a restart) costs resend_every, not the
+    step's timeout: the same message goes out again while the sim is silent, and stops with
+    its answer; a silent sim still fails the step at the timeout."""
+    every = MotionConfig().resend_every
+    h = Harness(arm)
+    _queue_two(h)
+    h.ask("execute")
+    first = h.got[TRAJECTORY.key][0]
+    clock = h.bus.hub.clock
+    clock.advance(every - 0.01)
+    assert len(h.got[TRAJECTORY.key]) == 1
+    clock.advance(0.02)
+    assert h.got[TRAJECTORY.key][1:] == [first]  # the same message: the sim runs it once
+    clock.advance(every)
+    assert h.got[TRAJECTORY.key][1:] == [first, first]
+    h.sim("c1", 0)  # answered: step 1 goes out, and step 0 is never sent again
+    step1 = h.got[TRAJECTORY.key][-1]
+    assert (step1.command_id, step1.step) == ("c1", 1)
+    clock.advance(every - 0.01)
+    assert h.got[TRAJECTORY.key][-1] is step1 and len(h.got[TRAJECTORY.key]) == 4
+    wait = h.core.wait
+    clock.advance(wait.seconds)  # the sim stays silent: step 1 fails at its timeout
+    sent = [(t.command_id, t.step) for t in h.got[TRAJECTORY.key]]
+    assert sent[:3] == [("c1", 0)] * 3 and set(sent[3:]) == {("c1", 1)}
+    assert len(sent) - 3 == 1 + int((wait.seconds - 1e-9) // every)
+    assert h.events()[-1][1] == "failed" and "did not report step 1" in h.got[MOTION_EVENT.key][-1].detail
+    n = len(sent)
+    clock.advance(3 * every)
+    assert len(h.got[TRAJECTORY.key]) == n  # nothing is awaited: nothing is sent again
 
 
 def test_execute_while_executing_is_answered_not_repeated(arm):

@@ -82,6 +82,11 @@ class MotionConfig:
     """RAPID digital output that closes the gripper (1) and opens it (0)."""
     step_timeout: float = 20.0
     """Seconds the sim may take beyond a step's duration before the step counts as failed."""
+    resend_every: float = 5.0
+    """Seconds between sending the awaited step's trajectory again while the sim has not
+    answered it (0: never). A repeat is harmless: the sim ignores one it is running and answers
+    one it ran with that step's event, so a trajectory or an event lost on the way (a service
+    or the router restarting) costs this long, not the step's whole timeout."""
     moved_tolerance: float = 0.005
     """Metres a queued command's object or target may lie from where it was planned for before
     execute refuses the plan (the perceived scene's own error is under 1.2 mm)."""

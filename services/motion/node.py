@@ -48,6 +48,7 @@ class MotionNode:
         self.scene_timeout = scene_timeout
         self._handles: list = []
         self._timer: Timer | None = None
+        self._resend_timer: Timer | None = None
         self._timed: Wait | None = None
         self._closed = False
         self._state = StateFile(state_dir, "motion", MotionMemory)
@@ -157,19 +158,35 @@ class MotionNode:
         wait = self.core.wait
         if wait == self._timed:
             return
-        if self._timer is not None:
-            self._timer.cancel()
-            self._timer = None
+        self._cancel_timers()
         self._timed = wait
         if wait is None or self._closed:
             return
         self._timer = self.bus.clock.after(wait.seconds, self._on_timeout, wait.command_id,
                                            wait.step)
+        self._arm_resend(wait)
+
+    def _arm_resend(self, wait: Wait) -> None:
+        if 0 < self.cfg.resend_every < wait.seconds:
+            self._resend_timer = self.bus.clock.after(self.cfg.resend_every, self._on_silence, wait)
+
+    def _on_silence(self, wait: Wait) -> None:
+        """The sim has not answered the awaited step for resend_every: send it again."""
+        if self._closed or self.core.wait != wait:
+            return
+        for topic, msg in self.core.resend():
+            self.bus.publish(topic, msg)
+        self._arm_resend(wait)
+
+    def _cancel_timers(self) -> None:
+        for timer in (self._timer, self._resend_timer):
+            if timer is not None:
+                timer.cancel()
+        self._timer = self._resend_timer = None
 
     def close(self) -> None:
         self._closed = True
-        if self._timer is not None:
-            self._timer.cancel()
+        self._cancel_timers()
         for h in self._handles:
             h.close()
         self._handles = []
