@@ -604,18 +604,22 @@ def test_a_step_the_sim_never_reports_fails_after_its_timeout(arm):
     assert len(h.got[TRAJECTORY.key]) == 1
 
 
-def test_an_unanswered_step_is_sent_again_until_the_sim_answers_or_the_timeout(arm):
-    """A trajectory or its event lost on the way (a restart) costs resend_every, not the
-    step's timeout: the same message goes out again while the sim is silent, and stops with
-    its answer; a silent sim still fails the step at the timeout."""
-    every = MotionConfig().resend_every
+def test_an_overdue_step_is_sent_again_until_the_sim_answers_or_the_timeout(arm):
+    """A trajectory or its event lost on the way (a restart) costs resend_every past the
+    step's own duration, not the step's timeout: the same message goes out again while the sim
+    is silent, and stops with its answer; a silent sim still fails the step at the timeout. A
+    sim that answers within the step's duration never gets a repeat."""
+    cfg = MotionConfig()
+    every = cfg.resend_every
     h = Harness(arm)
     _queue_two(h)
     h.ask("execute")
     first = h.got[TRAJECTORY.key][0]
+    duration = h.core.wait.seconds - cfg.step_timeout
+    assert duration == pytest.approx(first.times[-1]) and duration > 0
     clock = h.bus.hub.clock
-    clock.advance(every - 0.01)
-    assert len(h.got[TRAJECTORY.key]) == 1
+    clock.advance(duration + every - 0.01)
+    assert len(h.got[TRAJECTORY.key]) == 1  # not overdue by resend_every yet
     clock.advance(0.02)
     assert h.got[TRAJECTORY.key][1:] == [first]  # the same message: the sim runs it once
     clock.advance(every)
@@ -623,17 +627,29 @@ def test_an_unanswered_step_is_sent_again_until_the_sim_answers_or_the_timeout(a
     h.sim("c1", 0)  # answered: step 1 goes out, and step 0 is never sent again
     step1 = h.got[TRAJECTORY.key][-1]
     assert (step1.command_id, step1.step) == ("c1", 1)
-    clock.advance(every - 0.01)
-    assert h.got[TRAJECTORY.key][-1] is step1 and len(h.got[TRAJECTORY.key]) == 4
     wait = h.core.wait
+    d1 = wait.seconds - cfg.step_timeout
+    clock.advance(d1 + every - 0.01)
+    assert h.got[TRAJECTORY.key][-1] is step1 and len(h.got[TRAJECTORY.key]) == 4
     clock.advance(wait.seconds)  # the sim stays silent: step 1 fails at its timeout
     sent = [(t.command_id, t.step) for t in h.got[TRAJECTORY.key]]
     assert sent[:3] == [("c1", 0)] * 3 and set(sent[3:]) == {("c1", 1)}
-    assert len(sent) - 3 == 1 + int((wait.seconds - 1e-9) // every)
+    assert len(sent) - 3 == 1 + int((cfg.step_timeout - 1e-9) // every)
     assert h.events()[-1][1] == "failed" and "did not report step 1" in h.got[MOTION_EVENT.key][-1].detail
     n = len(sent)
     clock.advance(3 * every)
     assert len(h.got[TRAJECTORY.key]) == n  # nothing is awaited: nothing is sent again
+
+
+def test_a_step_answered_in_time_is_never_sent_again(arm):
+    h = Harness(arm)
+    _queue_two(h)
+    h.ask("execute")
+    clock = h.bus.hub.clock
+    for k in range(5):
+        clock.advance(h.core.wait.seconds - MotionConfig().step_timeout)  # just its duration
+        h.sim("c1", k)
+    assert [(t.command_id, t.step) for t in h.got[TRAJECTORY.key]] == [("c1", k) for k in range(5)] + [("c2", 0)]
 
 
 def test_execute_while_executing_is_answered_not_repeated(arm):

@@ -83,8 +83,8 @@ class MotionConfig:
     step_timeout: float = 20.0
     """Seconds the sim may take beyond a step's duration before the step counts as failed."""
     resend_every: float = 5.0
-    """Seconds between sending the awaited step's trajectory again while the sim has not
-    answered it (0: never). A repeat is harmless: the sim ignores one it is running and answers
+    """Seconds between sending the awaited step's trajectory again once the step is overdue
+    (past its own duration) and the sim has not answered it (0: never). A repeat is harmless: the sim ignores one it is running and answers
     one it ran with that step's event, so a trajectory or an event lost on the way (a service
     or the router restarting) costs this long, not the step's whole timeout."""
     moved_tolerance: float = 0.005

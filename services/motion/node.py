@@ -164,11 +164,14 @@ class MotionNode:
             return
         self._timer = self.bus.clock.after(wait.seconds, self._on_timeout, wait.command_id,
                                            wait.step)
-        self._arm_resend(wait)
+        # the first repeat once the step is overdue (its own duration, then resend_every): a
+        # sim that answers in time never sees one, so a recording has none to replay
+        self._arm_resend(wait, max(wait.seconds - self.cfg.step_timeout, 0.0))
 
-    def _arm_resend(self, wait: Wait) -> None:
-        if 0 < self.cfg.resend_every < wait.seconds:
-            self._resend_timer = self.bus.clock.after(self.cfg.resend_every, self._on_silence, wait)
+    def _arm_resend(self, wait: Wait, after: float = 0.0) -> None:
+        due = after + self.cfg.resend_every
+        if self.cfg.resend_every > 0 and due < wait.seconds:
+            self._resend_timer = self.bus.clock.after(due, self._on_silence, wait)
 
     def _on_silence(self, wait: Wait) -> None:
         """The sim has not answered the awaited step for resend_every: send it again."""
