@@ -20,6 +20,7 @@ from pathlib import Path
 
 from deploy import dialogues
 from deploy.stack import ROUTER, ServiceSpec, Supervisor, load_stack
+from shared import english
 from shared import messages as m
 from shared.bus import ZenohBus, wait_alive, wall_ns, zenoh_config
 from shared.scene import PAPER_SCENE
@@ -101,7 +102,7 @@ class Driver:
         return self.conv.reply_to(turn)
 
 
-ARTICLES = ("a", "an", "the")
+ARTICLES = (*english.ARTICLES, "the")
 
 
 def _content(text: str) -> tuple[str, ...]:

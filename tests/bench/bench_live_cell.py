@@ -27,8 +27,7 @@ from pathlib import Path
 from deploy.chat import Conversation
 from shared.terms import Term, render
 from shared import messages as m
-from shared.bus import ZenohBus, zenoh_config
-from shared.bus import Stamper
+from shared.bus import Stamper, ZenohBus, zenoh_config
 from shared.scene import PAPER_SCENE, dump_scene, load_scene, random_scene
 from shared.scene_edits import parse_edit_line
 from services.sim.cell import build_cell
