@@ -269,3 +269,44 @@ def test_the_core_keeps_the_execution_and_gives_the_reply_at_its_end(language):
     assert pc.turn == t.turn and pc.utterance == "Execute" and say.kind == "failed"
     assert [c.id for c in say.done] == [ids[0], ids[2]]  # queue order
     assert again.dialogue.execution is None and again.dialogue.on_motion_event(event(xid, "done")) is None
+
+
+def test_an_end_that_counts_more_than_was_seen_waits_for_the_events_again(language):
+    """A restarted reasoner can get the execution's live end (its step: the commands motion
+    completed) before the events it missed while down: it does not reply with fewer commands
+    than were done, but marks the execute to be asked again (once), and replies at the end
+    that motion sends again after them."""
+    t = Talk(language)
+    for line in ("Select all red objects.", "Apply selection.", "Put selection into cassette."):
+        t.say(line)
+    assert t.say("Execute") is None
+    xid = t.dialogue.state.execute_id
+    ids = [c.id for c in t.dialogue.execution.running]
+    n = len(ids)
+
+    def event(cid, status, step=0):
+        return m.ExecutionEvent(header=m.Header(stamp_ns=5, seq=0, source="motion"),
+                                command_id=cid, status=status, step=step)
+
+    for cid in ids[:2] + ids[-1:]:  # the ones between were sent while it was down
+        assert t.dialogue.on_motion_event(event(cid, "done")) is None
+    assert not t.dialogue.missed(event(xid, "done", 3))
+    assert t.dialogue.missed(event(xid, "done", n))
+    assert t.dialogue.on_motion_event(event(xid, "done", n)) is None
+    assert t.dialogue.execution.asked_again and not t.dialogue.missed(event(xid, "done", n))
+    memory = m.decode(m.encode(t.dialogue.memory()), type(t.dialogue.memory()))
+    assert memory.execution.asked_again  # a kill now does not ask twice
+    for cid in ids:  # motion sends every event again, its end last
+        assert t.dialogue.on_motion_event(event(cid, "done")) is None
+    pc, say = t.dialogue.on_motion_event(event(xid, "done", n))
+    assert say.kind == "done" and [c.id for c in say.done] == ids
+    assert say.text == "I put four objects into the cassette."
+    # asked once: a second short end replies with what was seen
+    t2 = Talk(language)
+    for line in ("Select all red objects.", "Apply selection.", "Put selection into cassette."):
+        t2.say(line)
+    t2.say("Execute")
+    x2 = t2.dialogue.state.execute_id
+    assert t2.dialogue.on_motion_event(event(x2, "done", 8)) is None
+    pc, say = t2.dialogue.on_motion_event(event(x2, "done", 8))
+    assert say.kind == "done" and say.done == ()

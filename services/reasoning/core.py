@@ -112,6 +112,10 @@ class Execution(msgspec.Struct, kw_only=True):
     command: ParsedCommand
     running: tuple[QueuedCommand, ...] = ()
     done: tuple[QueuedCommand, ...] = ()
+    asked_again: bool = False
+    """Its end said more commands completed than the events seen here (a restarted reasoner
+    gets the live end before the events lost while it was down): the execute is asked again
+    (resume), once, and motion sends every event of it again, the end last."""
 
 
 class DialogueMemory(msgspec.Struct, kw_only=True):
@@ -188,7 +192,17 @@ class Dialogue:
             if done is not None and done not in ex.done:
                 self.execution = msgspec.structs.replace(ex, done=ex.done + (done,))
             return None
+        if self.missed(event):
+            self.execution = msgspec.structs.replace(ex, asked_again=True)
+            return None
         return self.end_execution(event)
+
+    def missed(self, event: ExecutionEvent) -> bool:
+        """The execution's own end counts (its step) more commands completed than the events
+        seen here, and the execute has not been asked again for them yet."""
+        ex = self.execution
+        return (ex is not None and not ex.asked_again and event.command_id == self.state.execute_id
+                and event.step > len(ex.done))
 
     def end_execution(self, event: ExecutionEvent) -> tuple[ParsedCommand, Say | None] | None:
         """The execution is over (as `event` says): the execute turn's command and reply."""

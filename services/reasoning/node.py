@@ -7,6 +7,8 @@ event, before the reply goes out, and a restarted reasoner takes them back: the 
 base is rebuilt from the scene (SCENE_GET) plus the saved declared words. Whenever motion
 comes (back) on the bus while an execute waits for its end, the same execute is asked again:
 motion runs nothing twice and re-sends that execution's events, so its reply still comes.
+An execution whose end counts more commands done than the events seen (those
+sent while the reasoner was down) is asked again the same way, once, before its reply.
 Whenever the language service comes (back), the last vocabulary goes out again, the same
 message, so it knows the declared words.
 """
@@ -242,6 +244,11 @@ class ReasoningNode:
     def on_motion_event(self, ev: m.ExecutionEvent) -> None:
         before = self.dialogue.execution
         self._reply_to_end(ev, self.dialogue.on_motion_event(ev), before)
+        now = self.dialogue.execution
+        if now is not None and now.asked_again and not (before is not None and before.asked_again):
+            log.info("execution ended with events missed here turn=%d done=%d seen=%d",
+                     now.command.turn, ev.step, len(now.done))
+            self._resume()
 
     def _end_execution(self, ev: m.ExecutionEvent) -> None:
         before = self.dialogue.execution
