@@ -14,8 +14,11 @@ setup:
 demo: setup
 	$(VENV)/benchtalk demo
 
+# Two workers (pytest-xdist): most tests wait on processes and sockets, not the CPU. The
+# container and network-namespace tests each keep to one worker (their xdist_group).
+TEST_WORKERS ?= 2
 test: setup
-	$(VENV)/pytest -q
+	$(VENV)/pytest -q -n $(TEST_WORKERS) --dist loadgroup
 
 # benchtalk:latest from deploy/Dockerfile; without a registry its base is made from Debian's
 # packages and its wheels fetched on the host (deploy/image.sh).

@@ -65,6 +65,8 @@ def _docker_answers() -> str | None:
 
 WHY_NOT = _docker_answers()
 pytestmark = [pytest.mark.integration, pytest.mark.slow, pytest.mark.timeout(BUILD_TIMEOUT_S + 600),
+              # one worker builds the image and runs the clusters (make test: pytest-xdist)
+              pytest.mark.xdist_group("docker"),
               pytest.mark.skipif(WHY_NOT is not None, reason=f"container test skipped: {WHY_NOT}")]
 
 

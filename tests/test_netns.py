@@ -40,6 +40,9 @@ LEASE_S = 10.0
 
 REASON = why_not()
 pytestmark = [pytest.mark.integration,
+              # one worker at a time under `make test`'s pytest-xdist: the hosts' subnets are
+              # drawn at random from a hundred
+              pytest.mark.xdist_group("netns"),
               pytest.mark.skipif(REASON is not None, reason=f"no network namespaces: {REASON}")]
 
 
