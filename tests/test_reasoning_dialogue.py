@@ -155,3 +155,48 @@ def test_a_persons_frame_of_reference():
         assert r.kind == "error" and "person" in r.text
     finally:
         stack.close()
+
+
+def test_an_execution_whose_events_were_lost_is_asked_again_before_its_reply():
+    """The reasoner's link loses the first copy of two commands' "done" (as a restart loses
+    what was sent while it was down): the execution's end counts eight commands done and the
+    reasoner saw six, so it asks the execute again and replies after motion's second copies,
+    naming all four objects put."""
+    from deploy.inproc import SERVICES
+    from services.reasoning.node import build_node
+    from shared.bus import MemoryBus
+    from shared.scene import scene_state
+
+    class LossyBus(MemoryBus):
+        """Drops the first copy of each event `lose` picks."""
+
+        def __init__(self, *a, lose, **k):
+            super().__init__(*a, **k)
+            self.lose, self.lost = lose, []
+
+        def _subscribe(self, key_expr, handler):
+            def lossy(key, schema, payload):
+                if key == self.wire(m.MOTION_EVENT.key):
+                    ev = m.decode(payload, m.ExecutionEvent)
+                    if self.lose(ev) and (ev.command_id, ev.status) not in self.lost:
+                        self.lost.append((ev.command_id, ev.status))
+                        return
+                handler(key, schema, payload)
+            return super()._subscribe(key_expr, lossy)
+
+    stack = build(PAPER_SCENE, sim=False, services=tuple(s for s in SERVICES if s != "reasoning"))
+    lossy = LossyBus("reasoning", stack.hub,
+                     lose=lambda ev: ev.status == "done" and ev.command_id.endswith((".2", ".3")))
+    node = build_node(lossy, scene=scene_state(PAPER_SCENE))
+    node.activate()
+    stack.nodes["reasoning"] = node
+    try:
+        say = Conversation(stack.client, live=False).say
+        say("Select all red objects.")
+        say("Apply selection.")
+        assert say("Put selection into cassette.").kind == "queued"
+        reply = say("Execute")
+        assert len(lossy.lost) == 2, lossy.lost
+        assert reply.kind == "done" and reply.text == "I put four objects into the cassette."
+    finally:
+        stack.close()
