@@ -173,3 +173,41 @@ def test_asr_service_with_the_fused_engine(procs, bus):
     finally:
         talker.close()
     assert asr.poll() is None, Path(asr.log_path).read_text()
+
+
+@pytest.mark.timeout(120)
+def test_the_grammar_asked_for_at_start_loads_on_the_callbacks_thread(procs, router):
+    """activate asks the language service for its grammar while GRAMMAR may bring the same
+    one: both reach the core on the bus's one dispatcher thread, never two at once (a load
+    from the main thread beside one from the dispatcher broke pocketsphinx's search once:
+    "Failed to start utterance processing")."""
+    import threading
+
+    from services.asr.config import AsrConfig
+    from services.asr.node import AsrNode
+    from services.asr.resources import build_core
+    from shared.bus import ZenohBus, zenoh_config
+
+    procs.service("language", "--scene", str(PAPER_SCENE))
+    asr_bus = ZenohBus("asr", conf=zenoh_config(connect=(router.endpoint,)))
+    try:
+        wait_alive(asr_bus, {"language"})
+        core = build_core(AsrConfig())
+        threads, loaded = [], threading.Event()
+        on_grammar = core.on_grammar
+
+        def recorded(msg):
+            threads.append(threading.current_thread().name)
+            report = on_grammar(msg)
+            loaded.set()
+            return report
+
+        core.on_grammar = recorded
+        node = AsrNode(asr_bus, core, AsrConfig())
+        node.activate()
+        assert loaded.wait(30)
+        assert threads and set(threads) == {"bus-asr"}, threads
+        assert core.grammar_version is not None
+        node.close()
+    finally:
+        asr_bus.close()

@@ -84,7 +84,14 @@ class AsrNode:
             log.info("no grammar yet reason=%s; waiting for the language service's on %s", exc,
                      GRAMMAR.key)
             return
-        self._on_grammar(msg)
+        # On the thread every callback runs on (ZenohBus's dispatcher): the language service
+        # may publish the same grammar on GRAMMAR right now, and pocketsphinx's decoder loaded
+        # from two threads at once lost its search ("Failed to start utterance processing").
+        call_soon = getattr(self._bus, "call_soon", None)
+        if call_soon is None:  # MemoryBus: callbacks run on the caller's thread
+            self._on_grammar(msg)
+        else:
+            call_soon(self._on_grammar, msg)
 
     def _on_grammar(self, msg: SpeechGrammar) -> None:
         log_report(self._core.on_grammar(msg), f"{msg.header.source}/{GRAMMAR.key}")
