@@ -625,6 +625,17 @@ def typed_schema(schema: str) -> type | None:
     return type_for_schema(schema)
 
 
+def on_dispatcher(bus: Bus, fn: Callable, *args) -> None:
+    """Run fn where the bus runs its callbacks: queued on ZenohBus's dispatcher thread, so a
+    core is never entered from two threads at once; at once on a MemoryBus, whose callbacks
+    run on the caller's thread."""
+    call_soon = getattr(bus, "call_soon", None)
+    if call_soon is None:
+        fn(*args)
+    else:
+        call_soon(fn, *args)
+
+
 def wait_alive(bus: Bus, names: set[str], timeout: float = 60.0) -> None:
     """Block until every named service holds its liveliness token (raises TimeoutError)."""
     seen: set[str] = set()

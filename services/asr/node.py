@@ -13,7 +13,7 @@ import logging
 
 import numpy as np
 
-from shared.bus import Bus, BusError, BusTimeout, Handle
+from shared.bus import Bus, BusError, BusTimeout, Handle, on_dispatcher
 from shared.messages import (AUDIO_IN, GRAMMAR, GRAMMAR_GET, UTTERANCE, AudioChunk, GrammarRequest,
                              SpeechGrammar, Utterance)
 
@@ -87,11 +87,7 @@ class AsrNode:
         # On the thread every callback runs on (ZenohBus's dispatcher): the language service
         # may publish the same grammar on GRAMMAR right now, and pocketsphinx's decoder loaded
         # from two threads at once lost its search ("Failed to start utterance processing").
-        call_soon = getattr(self._bus, "call_soon", None)
-        if call_soon is None:  # MemoryBus: callbacks run on the caller's thread
-            self._on_grammar(msg)
-        else:
-            call_soon(self._on_grammar, msg)
+        on_dispatcher(self._bus, self._on_grammar, msg)
 
     def _on_grammar(self, msg: SpeechGrammar) -> None:
         log_report(self._core.on_grammar(msg), f"{msg.header.source}/{GRAMMAR.key}")

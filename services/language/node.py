@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 
 from services.language.core import LanguageCore
-from shared.bus import Bus, Handle
+from shared.bus import Bus, Handle, on_dispatcher
 from shared.messages import (
     COMMAND, GRAMMAR, GRAMMAR_GET, PARSE, SCENE, TEXT_IN, UTTERANCE, VOCABULARY, GrammarRequest,
     ParsedCommand, SceneState, SpeechGrammar, Utterance, Vocabulary,
@@ -42,11 +42,7 @@ class LanguageNode:
         # Not caused by any message: the start is stamped 0, so a replay of a recording
         # reproduces it. On the dispatcher thread, like every handler, so the core is never
         # entered twice.
-        call_soon = getattr(self.bus, "call_soon", None)
-        if call_soon is not None:
-            call_soon(self._first_grammar)
-        else:
-            self._first_grammar()
+        on_dispatcher(self.bus, self._first_grammar)
         self._handles.append(self.bus.watch_alive(self.on_alive))
 
     def _first_grammar(self) -> None:

@@ -243,11 +243,11 @@ class ReasoningNode:
 
     def on_motion_event(self, ev: m.ExecutionEvent) -> None:
         before = self.dialogue.execution
+        missed = self.dialogue.missed(ev)
         self._reply_to_end(ev, self.dialogue.on_motion_event(ev), before)
-        now = self.dialogue.execution
-        if now is not None and now.asked_again and not (before is not None and before.asked_again):
+        if missed:
             log.info("execution ended with events missed here turn=%d done=%d seen=%d",
-                     now.command.turn, ev.step, len(now.done))
+                     before.command.turn, ev.step, len(before.done))
             self._resume()
 
     def _end_execution(self, ev: m.ExecutionEvent) -> None:
