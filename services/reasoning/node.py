@@ -24,7 +24,7 @@ from services.reasoning.edits import EditFollower
 from services.reasoning.kb import KnowledgeBase
 from services.reasoning.prolog import PrologThread
 from shared import messages as m
-from shared.bus import Bus, BusError, BusTimeout
+from shared.bus import Bus, BusError, BusTimeout, on_dispatcher
 from shared.state import StateFile
 
 log = logging.getLogger(__name__)
@@ -175,15 +175,18 @@ class ReasoningNode:
             self.bus.serve(m.FACTS, self.on_facts),
             self.bus.subscribe(m.SCENE_EDITED, self.on_edit),
         ]
+        # the scene on the dispatcher thread, like every callback: a SCENE arriving now must
+        # not sync the knowledge base beside it (shared.bus.on_dispatcher)
         try:
             scene = self.bus.request(m.SCENE_GET, m.SceneRequest(header=self.bus.header(m.SCENE_GET, 0)), 2.0)
-            self.on_scene(scene)
+            on_dispatcher(self.bus, self.on_scene, scene)
         except (BusTimeout, BusError):
             if self._initial is not None:
-                self.on_scene(self._initial)
+                on_dispatcher(self.bus, self.on_scene, self._initial)
             else:
                 log.info("no scene yet; waiting for the sim's scene state")
-        # after the scene: a resumed execute's reply names places by what the scene says
+        # after the scene (queued before any liveliness callback): a resumed execute's reply
+        # names places by what the scene says
         self.handles.append(self.bus.watch_alive(self.on_alive))
 
     def close(self) -> None:
