@@ -28,7 +28,7 @@ from services.motion.core import MotionCore, MotionMemory, Out, Wait
 from services.motion.kinematics import Arm
 from services.motion.planner import Planner
 from shared.clock import Timer
-from shared.bus import Bus, BusError, BusTimeout
+from shared.bus import Bus, BusError, BusTimeout, on_dispatcher
 from shared.messages import (
     MOTION_REQUEST, QUEUE, RAPID, RAPID_GET, SCENE, SCENE_EDITED, SCENE_GET, SIM_EVENT, SceneEditResult, ExecutionEvent, Header,
     MotionRequest, MotionResult, RapidModule, RapidRequest, SceneRequest, SceneState,
@@ -78,20 +78,25 @@ class MotionNode:
             b.watch_alive(self.on_alive),
             b.subscribe(SCENE_EDITED, self.on_edit),
         ]
-        if not self.cfg.no_sim:
-            self._fetch_scene()
+        scene = None if self.cfg.no_sim else self._fetch_scene()
+        # the subscriptions are live: the scene asked for and the first queue go to the core
+        # where its callbacks run, never beside them (shared.bus.on_dispatcher)
+        on_dispatcher(self.bus, self._started, scene)
+
+    def _fetch_scene(self) -> SceneState | None:
+        try:
+            return self.bus.request(SCENE_GET, SceneRequest(header=self.bus.header(SCENE_GET, 0)),
+                                    timeout=self.scene_timeout)
+        except (BusTimeout, BusError) as exc:
+            log.info("no scene from the sim yet reason=%s", exc)
+            return None
+
+    def _started(self, scene: SceneState | None) -> None:
+        if scene is not None:
+            self.core.on_scene(scene)
         self._emit([(QUEUE, self.core.queue_state(0))])
         log.info("motion active objects=%d no_sim=%s rapid_out=%s", len(self.core.objects),
                  self.cfg.no_sim, self.cfg.rapid_out)
-
-    def _fetch_scene(self) -> None:
-        try:
-            msg = self.bus.request(SCENE_GET, SceneRequest(header=self.bus.header(SCENE_GET, 0)),
-                                   timeout=self.scene_timeout)
-        except (BusTimeout, BusError) as exc:
-            log.info("no scene from the sim yet reason=%s", exc)
-            return
-        self.core.on_scene(msg)
 
     # -- handlers ------------------------------------------------------------------------------
     def on_scene(self, msg: SceneState) -> None:

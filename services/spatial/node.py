@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import logging
 
-from shared.bus import Bus, BusError, BusTimeout, Handle
+from shared.bus import Bus, BusError, BusTimeout, Handle, on_dispatcher
 from shared.messages import (
     SCENE, SCENE_GET, SPATIAL_ANSWERS, SPATIAL_QUERY, SceneRequest, SceneState, SpatialAnswer,
     SpatialQuery,
@@ -39,9 +39,12 @@ class SpatialNode:
         self._handles.append(self._bus.serve(SPATIAL_QUERY, self._on_query))
         # the sim's current poses at once, if it is up (it may have published before we
         # subscribed); otherwise the next scene state brings them
+        # (handed over where the callbacks run, so it never lands beside a SCENE or a query:
+        # shared.bus.on_dispatcher)
         try:
-            self._on_scene(self._bus.request(SCENE_GET, SceneRequest(header=self._bus.header(SCENE_GET, 0)),
-                                             timeout=1.0))
+            scene = self._bus.request(SCENE_GET, SceneRequest(header=self._bus.header(SCENE_GET, 0)),
+                                      timeout=1.0)
+            on_dispatcher(self._bus, self._on_scene, scene)
         except (BusTimeout, BusError):
             log.info("no scene from the sim yet; using %s", self._model.name if self._model else "none")
         log.info("serving key=%s scene=%s", SPATIAL_QUERY.key,
