@@ -69,14 +69,19 @@ def prepare(samples: np.ndarray, rate_hz: int) -> np.ndarray:
 
 
 def read_wav(path: str | Path) -> np.ndarray:
-    """A sound file (WAV, FLAC, ... anything libsndfile reads) -> mono int16 at 16 kHz."""
+    """A sound file (WAV, FLAC, ... anything libsndfile reads) -> mono int16 at 16 kHz.
+
+    Read as float32 in [-1, 1] whatever the file holds: libsndfile scales integer samples of
+    any width to it, but reads float samples into int16 unscaled (a float WAV came out as
+    samples of 0 and ±1, silence). A 16-bit file comes back sample for sample (i / 32768 is
+    exact in float32)."""
     import soundfile
 
     path = Path(path)
     if not path.is_file():
         raise AudioError(f"{path}: no such file")
     try:
-        data, rate = soundfile.read(str(path), dtype="int16", always_2d=True)
+        data, rate = soundfile.read(str(path), dtype="float32", always_2d=True)
     except (RuntimeError, soundfile.LibsndfileError) as exc:  # type: ignore[attr-defined]
         raise AudioError(f"{path}: not a readable sound file ({exc})") from None
     if data.shape[0] == 0:

@@ -63,6 +63,23 @@ def test_read_wav_stereo_44k(tmp_path):
     assert out.dtype == np.int16 and abs(len(out) - 8000) <= 1
 
 
+@pytest.mark.parametrize("subtype", ["PCM_16", "PCM_24", "PCM_32", "FLOAT", "DOUBLE"])
+def test_read_wav_gives_the_same_samples_whatever_the_file_holds(tmp_path, subtype):
+    """A 16-bit file comes back sample for sample; the same sound stored as 24- or 32-bit
+    integers or as floats comes back within one step of it (read as int16, a float file was
+    all zeros and ones)."""
+    rng = np.random.default_rng(5)
+    x = (rng.normal(0, 6000, 16000).clip(-32768, 32767)).astype(np.int16)
+    path = tmp_path / f"{subtype}.wav"
+    soundfile.write(path, x.astype(np.float64) / 32768.0, 16000, subtype=subtype)
+    out = audio.read_wav(path)
+    assert out.dtype == np.int16 and len(out) == len(x)
+    if subtype == "PCM_16":
+        assert np.array_equal(out, x)
+    else:
+        assert int(np.abs(out.astype(np.int32) - x).max()) <= 1
+
+
 def test_read_wav_errors(tmp_path):
     with pytest.raises(audio.AudioError, match="no such file"):
         audio.read_wav(tmp_path / "missing.wav")
