@@ -9,6 +9,7 @@ place's spot), and it gives exactly the candidates the reasoner's resolver retur
 
 from __future__ import annotations
 
+import random
 import re
 
 import pytest
@@ -20,12 +21,14 @@ from services.language.grammar import load_grammar
 from services.reasoning.kb import KnowledgeBase
 from services.reasoning.prolog import PrologThread
 from services.reasoning.node import BusSpatial, Stamp
-from services.reasoning.resolve import Context, Resolver
+from services.reasoning.resolve import Context, Resolver, proof_order
 from services.spatial.config import load_config
 from services.spatial.core import SceneModel
 from shared.goals import DIALOGUE_ACTS, command_goals
+from shared.jsgf import Jsgf
 from shared.messages import Command
-from shared.scene import PAPER_SCENE, load_scene
+from shared.scene import PAPER_SCENE, load_scene, random_scene
+from shared.terms import Term, Var, conj, neg, render
 from tests.bench.bench_reasoning import DirectSpatial
 from tests.test_language_corpus import CORPUS
 
@@ -67,7 +70,7 @@ def _prove_text(kb: KnowledgeBase, text: str, var: str, facts) -> list[str]:
 
 def _refers_to_me(cmd) -> bool:
     """'me' as a reference (closest(person), spatialpos(X,person,...)), not as a frame."""
-    return re.search(r"\(person\)|,person,", command_goals(cmd).text) is not None
+    return re.search(r"\(person\)|[,\[]person[,\]]", command_goals(cmd).text) is not None
 
 
 def _declared(kb: KnowledgeBase) -> list[tuple]:
@@ -136,3 +139,73 @@ def test_a_proof_finds_something_for_most_of_the_corpus(world):
         if cmd.verb not in DIALOGUE_ACTS and not cmd.new_properties and not _refers_to_me(cmd):
             found += bool(resolver.resolve(cmd, ctx).ids)
     assert found >= 100
+
+
+# ---- the order the reasoner proves in (resolve.proof_order) gives the paper order's answers
+def _scene_world(scene):
+    kb = KnowledgeBase(PrologThread.get())
+    kb.sync(scene.objects)
+    model = SceneModel.from_scene(scene, load_config(person=PERSON_AT))
+    core = LanguageCore(load_grammar(), LanguageConfig(), scene.objects)
+    return kb, Resolver(kb, BusSpatial(DirectSpatial(model), Stamp())), core
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_reasoners_proof_order_finds_what_the_papers_order_finds(seed):
+    """On seeded random scenes, for seeded sentences of each scene's own speech grammar: the
+    candidates the resolver proves (its goals reordered, resolve.proof_order) are the ones
+    Prolog finds for the printed goals, read as text and proved in the paper's order."""
+    rng = random.Random(seed)
+    scene = random_scene(rng.choice((30, 80, 150)), seed=seed)
+    kb, resolver, core = _scene_world(scene)
+    jsgf = Jsgf.parse(core.speech().jsgf)
+    ids = [o.id for o in scene.objects]
+    ctx = Context(it=tuple(rng.sample(ids, 3)), selection=tuple(rng.sample(ids, 4)))
+    proved = with_relation = nonempty = 0
+    for _ in range(400):
+        u = core.understand(" ".join(jsgf.generate(rng)))
+        if not u.ok:
+            continue
+        cmd = u.command
+        if cmd.verb in DIALOGUE_ACTS or cmd.new_properties or _refers_to_me(cmd):
+            continue
+        try:
+            proof = resolver.prepare(cmd, ctx)
+            got = resolver.resolve(cmd, ctx).ids
+        except ValueError as e:  # the reasoner's reply ('closest needs a reference: ...')
+            assert str(e).endswith("?"), e
+            continue
+        if proof.described is None or (proof.place and proof.spot is None):
+            continue
+        text = u.goals
+        if proof.described.collect is not None:
+            text += f", member({proof.template.name}, {proof.described.collect.name})"
+        assert tuple(_prove_text(kb, text, proof.template.name, proof.facts)) == got, text
+        proved += 1
+        with_relation += "spatialpos(" in text or "inregion(" in text
+        nonempty += bool(got)
+    assert proved >= 30 and with_relation >= 15 and nonempty >= 10, (proved, with_relation, nonempty)
+
+
+def test_a_relations_lookup_moves_up_to_its_figure_and_nothing_else_moves():
+    x, y, z = Var("X"), Var("Y"), Var("Z")
+    paper = [Term("object", (x,)), Term("property", (x, "color", "red")),
+             Term("object", (y,)), Term("property", (y, "color", "blue")),
+             Term("object", (z,)), Term("property", (z, "type", "cassette")),
+             Term("spatialpos", (y, z, "left_of")),
+             Term("spatialpos", (x, y, "behind")), Term("pickup", (x,))]
+    assert [render(g) for g in proof_order(paper)] == [
+        "object(X)", "spatialpos(X,Y,behind)", "spatialpos(Y,Z,left_of)",
+        "property(X,color,red)", "object(Y)", "property(Y,color,blue)",
+        "object(Z)", "property(Z,type,cassette)", "pickup(X)"]
+    # inside a negation the figure is bound outside it
+    negated = [Term("object", (x,)), neg(conj([Term("object", (y,)), Term("spatialpos", (x, y, "near"))]))]
+    assert render(conj(proof_order(negated))) == "object(X), \\+ (spatialpos(X,Y,near), object(Y))"
+    # not past a findall whose template it would bind (the findall must collect them all),
+    # past the plain goal after it
+    bag = [Term("location", (y,)), Term("findall", (z, Term("object", (z,)), Var("Zs"))),
+           Term("ranked", (Var("Zs"), "frontmost", 1, z)), Term("spatialpos", (y, z, "left_of"))]
+    assert proof_order(bag) == [bag[0], bag[1], bag[3], bag[2]]
+    # a lookup whose figure nothing binds stays where it is
+    unbound = [Term("object", (y,)), Term("spatialpos", (x, y, "near")), Term("object", (x,))]
+    assert proof_order(unbound) == unbound

@@ -88,6 +88,26 @@ def test_a_fact_that_is_not_temporary_is_refused_not_dropped(kb):
     assert kb.solutions(X, [Term("spatialpos", (X, Y, "behind"))]) == []
 
 
+def test_many_temporary_facts_go_in_at_once_and_all_come_out(kb):
+    facts = [Term("spatialpos", (f"F{i}", f"R{i % 7}", "behind", "robot")) for i in range(500)]
+    facts += [Term("inregion", (f"F{i}", "center", "robot")) for i in range(0, 500, 5)]
+    inside = kb.with_facts(facts, lambda: (kb.solutions(X, [Term("spatialpos", (X, "R3", "behind"))]),
+                                           kb.solutions(X, [Term("inregion", (X, "center"))])))
+    assert inside[0] == sorted(f"F{i}" for i in range(3, 500, 7))
+    assert inside[1] == sorted(f"F{i}" for i in range(0, 500, 5))
+    assert kb.solutions(X, [Term("spatialpos", (X, Y, "behind"))]) == []
+    # one fact that is not temporary: nothing goes in
+    with pytest.raises(PrologError, match="not a temporary fact"):
+        kb.with_facts(facts[:10] + [Term("object", ("F1",))], lambda: None)
+    assert kb.solutions(X, [Term("spatialpos", (X, Y, "behind"))]) == []
+
+
+def test_a_call_that_raises_in_prolog_fails_and_the_engine_goes_on(kb):
+    assert kb.engine.run(lambda e: e.call_once("atom_length", 123, "x")) is False  # type error
+    assert kb.engine.run(lambda e: e.call_once("atom_length", "abc", 3)) is True
+    assert kb.solutions(X, [Term("object", (X,)), Term("property", (X, "color", "green"))])
+
+
 def test_declared_properties_are_asserted_and_survive_scene_updates(kb):
     ids = kb.declare("fragile", ["Y13", "Y16", "nonexistent"])
     assert ids == ["Y13", "Y16"]

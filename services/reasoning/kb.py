@@ -169,17 +169,21 @@ class KnowledgeBase:
         """Run fn() with temporary facts asserted (kb.pl's spatialpos/4, inregion/3, ...), then retract
         them, whatever happens."""
 
+        temporary = set(TEMPORARY)
+        for f in facts:
+            if (f.name, len(f.args)) not in temporary:
+                raise PrologError(f"not a temporary fact of kb.pl: {render(f)}")
+
         def add(e):
-            for f in facts:
-                if not e.once(e.f("assertz", 1)(to_pyswip(f, e, {}))):
-                    raise PrologError(f"not a temporary fact of kb.pl: {render(f)}")
+            if facts and not e.call_once("maplist", "assertz", to_pyswip(tuple(facts), e, {})):
+                raise PrologError(f"could not assert the {len(facts)} temporary facts")
 
         def remove(e):
             for name, arity in TEMPORARY:
                 e.once(e.f("retractall", 1)(e.f(name, arity)(*[e.Variable() for _ in range(arity)])))
 
-        self.engine.run(add)
         try:
+            self.engine.run(add)
             return fn()
         finally:
             self.engine.run(remove)

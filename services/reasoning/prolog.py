@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import atexit
 import concurrent.futures
+import ctypes
 import queue
 import re
 import threading
@@ -94,21 +95,53 @@ class PrologThread:
         return self.Functor(name, arity)
 
     def once(self, goal) -> bool:
-        q = self.Query(goal)
-        try:
-            return bool(q.nextSolution())
-        finally:
-            q.closeQuery()
+        """Prove a goal (a pyswip term) once. A goal that raises fails."""
+        return self._query("call", (goal,), None) is not None
+
+    def call_once(self, name: str, *args) -> bool:
+        """Prove name(*args) once. A goal that raises fails."""
+        return self._query(name, args, None) is not None
 
     def findall(self, template, goal) -> list:
-        out = self.Variable()
-        q = self.Query(self.f("findall", 3)(template, goal, out))
+        """Every binding of template for goal; atoms come back as str, other values as
+        pyswip's (to_python reads both). [] when the goal raises."""
+        return self._query("findall", (template, goal, self.Variable()), 2) or []
+
+    def _query(self, name: str, args: tuple, read: int | None) -> list | None:
+        """Prove name(*args) once, its arguments put straight into the query, and read the
+        list at argument `read` (None: nothing). pyswip's Query reads the whole goal back
+        into Python as it opens (Functor.fromTerm), and its results come back one pyswip
+        object each: about a millisecond per ten facts of a maplist(assertz, Facts), and per
+        hundred atoms of a findall, against a tenth of that here. The bindings and term
+        references go with the frame the query runs in. None when it fails or raises."""
+        from pyswip import core
+        from pyswip.easy import getTerm, putTerm
+
+        frame = core.PL_open_foreign_frame()
         try:
-            if not q.nextSolution():
-                return []
-            return list(out.value)
+            a0 = core.PL_new_term_refs(len(args))
+            for i, arg in enumerate(args):
+                putTerm(a0 + i, arg)
+            pred = core.PL_pred(core.PL_new_functor(core.PL_new_atom(name.encode()), len(args)), None)
+            qid = core.PL_open_query(None, core.PL_Q_NODEBUG | core.PL_Q_CATCH_EXCEPTION, pred, a0)
+            try:
+                if not core.PL_next_solution(qid):
+                    return None
+                if read is None:
+                    return []
+                out, tail, head = [], core.PL_copy_term_ref(a0 + read), core.PL_new_term_ref()
+                chars = ctypes.c_char_p()
+                while core.PL_get_list(tail, head, tail):
+                    if core.PL_get_chars(head, ctypes.byref(chars), core.CVT_ATOM | core.REP_UTF8):
+                        out.append(chars.value.decode())
+                    else:
+                        out.append(getTerm(head))
+                        head = core.PL_new_term_ref()
+                return out
+            finally:
+                core.PL_close_query(qid)
         finally:
-            q.closeQuery()
+            core.PL_discard_foreign_frame(frame)
 
 
 def to_python(value) -> Any:

@@ -22,7 +22,7 @@ from typing import Protocol
 from services.reasoning.kb import KnowledgeBase
 from shared.goals import CommandGoals, Described, RelationGoals, command_goals
 from shared.messages import Command, Description
-from shared.terms import Term, Value, Var, conj
+from shared.terms import Term, Value, Var, conj, flatten
 
 
 class SpatialClient(Protocol):
@@ -119,7 +119,7 @@ class Resolver:
         if proof.described is None or (proof.place and proof.spot is None):
             return Resolution(proof.constants, proof.goals.text)
         ids = self.kb.with_facts(list(proof.facts),
-                                 lambda: self.kb.solutions(proof.template, proof.proved))
+                                 lambda: self.kb.solutions(proof.template, proof_order(proof.proved)))
         return Resolution(tuple(ids), proof.goals.text, proof.spot)
 
     def prepare(self, cmd: Command, ctx: Context) -> "Proof":
@@ -140,7 +140,7 @@ class Resolver:
 
     # -- the temporary facts a proof needs -----------------------------------------------------
     def _solutions(self, var: Var, goals: list[Term], facts: list[Term]) -> list[str]:
-        return self.kb.with_facts(list(facts), lambda: self.kb.solutions(var, goals))
+        return self.kb.with_facts(list(facts), lambda: self.kb.solutions(var, proof_order(goals)))
 
     def _ids(self, ref: Described | str, facts: list[Term]) -> list[str]:
         if ref == PERSON:
@@ -214,6 +214,73 @@ class Resolver:
             facts += [Term("location", (SPOT,)), fact]
             return point
         return None
+
+
+LOOKUPS = {("spatialpos", 3), ("spatialpos", 4), ("inregion", 2), ("inregion", 3)}
+"""The goals that only look up a query's temporary facts: a few per figure, indexed by it."""
+
+
+def _vars(v: Value) -> set[str]:
+    if isinstance(v, Var):
+        return {v.name}
+    if isinstance(v, Term):
+        return set().union(*map(_vars, v.args)) if v.args else set()
+    if isinstance(v, tuple):
+        return set().union(*map(_vars, v)) if v else set()
+    return set()
+
+
+def proof_order(goals: list[Term], bound: frozenset[str] = frozenset()) -> list[Term]:
+    """The same conjunction, in an order Prolog proves faster: a lookup of a relation's
+    temporary facts (spatialpos/inregion) moves up to where its figure is bound, ahead of its
+    reference's goals, so the proof follows the few facts that hold instead of trying every
+    object as the reference for every figure. The paper's order (object(X), ..., object(Y),
+    property(Y,color,blue), spatialpos(X,Y,behind), pickup(X)) walks the 1,000 objects once
+    per red figure; this one (object(X), spatialpos(X,Y,behind), property(X,color,red),
+    object(Y), property(Y,color,blue), pickup(X)) walks a figure's few facts.
+
+    Every goal is pure, every other goal keeps its place relative to the rest, and a lookup
+    never moves past a findall or a negation that would see a variable it binds: every goal
+    it moves past is a plain goal called with more bindings, so the solutions are the same.
+    The bodies of \\+ and findall are ordered the same way. tests/test_goals.py checks the
+    answers against the paper's order over seeded scenes."""
+    rest = list(goals)
+    out: list[Term] = []
+    known = set(bound)
+    while rest:
+        goal = _inner(rest.pop(_next(rest, known)), frozenset(known))
+        out.append(goal)
+        known |= _bag(goal) if goal.name in OPAQUE else _vars(goal)
+    return out
+
+
+OPAQUE = ("\\+", "findall", "forall", "assertz")
+"""Goals whose meaning changes when a variable of theirs is bound before them (a findall's
+template, a negation's own variables): a lookup that would bind one does not move past them."""
+
+
+def _next(rest: list[Term], known: set[str]) -> int:
+    """The first lookup whose figure is bound and that may move up to here, else the next goal."""
+    for k, g in enumerate(rest):
+        if (g.name, len(g.args)) in LOOKUPS and _vars(g.args[0]) <= known:
+            binds = _vars(g) - known
+            if not any(b.name in OPAQUE and _vars(b) & binds for b in rest[:k]):
+                return k
+    return 0
+
+
+def _bag(goal: Term) -> set[str]:
+    """What an opaque goal binds outside: a findall's bag, else nothing."""
+    return _vars(goal.args[2]) if goal.name == "findall" else set()
+
+
+def _inner(goal: Term, bound: frozenset[str]) -> Term:
+    if goal.name == "\\+" and len(goal.args) == 1 and isinstance(goal.args[0], Term):
+        return Term(goal.name, (conj(proof_order(flatten(goal.args[0]), bound)),))
+    if goal.name == "findall" and len(goal.args) == 3 and isinstance(goal.args[1], Term):
+        template, body, bag = goal.args
+        return Term(goal.name, (template, conj(proof_order(flatten(body), bound)), bag))
+    return goal
 
 
 def merge(base: Description | None, more: Description) -> Description:
