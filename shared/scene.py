@@ -65,15 +65,23 @@ class Scene:
         return f"scene {self.name}: {len(self.objects)} objects ({parts})"
 
 
+def finite(v) -> bool:
+    """A finite number, not a boolean: an int too large for a float (YAML reads 1e400 as inf,
+    and 10**400 written out as an int) is not."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
 def _vector(value, n: int) -> tuple[float, ...] | None:
     if not isinstance(value, (list, tuple)) or len(value) != n:
         return None
-    out = []
-    for v in value:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            return None
-        out.append(float(v))
-    return tuple(out)
+    if not all(finite(v) for v in value):
+        return None
+    return tuple(float(v) for v in value)
 
 
 def parse_scene(data, source: str = "<scene>") -> Scene:
@@ -142,7 +150,7 @@ def parse_scene(data, source: str = "<scene>") -> Scene:
                 bad(label, "size", "every extent must be positive")
                 ok = False
         yaw = raw.get("yaw", 0.0)
-        if isinstance(yaw, bool) or not isinstance(yaw, (int, float)) or not math.isfinite(yaw):
+        if not finite(yaw):
             bad(label, "yaw", "must be a number of radians")
             ok = False
         parent = raw.get("parent")
@@ -193,12 +201,17 @@ def load_scene(path: str | Path) -> Scene:
         text = Path(path).read_text(encoding="utf-8")
     except OSError as exc:
         raise SceneError([Problem(source, "-", "-", f"cannot read: {exc.strerror}")]) from None
+    except UnicodeDecodeError as exc:
+        raise SceneError([Problem(source, "-", f"byte {exc.start}",
+                                  "not UTF-8 text (save the file as UTF-8)")]) from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark else "-"
         raise SceneError([Problem(source, "-", where, "not valid YAML")]) from None
+    except RecursionError:  # the YAML reader recurses once per level of nesting
+        raise SceneError([Problem(source, "-", "-", "nested too deeply to be a scene")]) from None
     return parse_scene(data, source)
 
 
@@ -279,7 +292,7 @@ def tray_scene(rows: int = 5, cols: int = 5, pitch: float = 0.06, part: float = 
     this (metres) in x and y; turn: each cube turned by up to this (radians). The same
     arguments give the same scene. Raises ValueError for arguments that make no tray."""
     numbers = (pitch, part, fill, jitter, turn, *centre)
-    if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in numbers):
+    if not all(finite(v) for v in numbers):
         raise ValueError("pitch, part, fill, jitter, turn and the centre must be finite numbers")
     if jitter < 0 or turn < 0:
         raise ValueError("jitter and turn must not be negative")

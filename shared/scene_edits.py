@@ -30,7 +30,7 @@ def object_from_yaml(text: str) -> SceneObject:
     naming every problem."""
     try:
         raw = yaml.safe_load(text)
-    except yaml.YAMLError:
+    except (yaml.YAMLError, RecursionError):  # RecursionError: nested too deeply
         raise EditSyntaxError(f"not valid YAML: {text.strip()[:80]!r}") from None
     if not isinstance(raw, dict):
         raise EditSyntaxError("an object is a mapping: {id: ..., type: ..., position: [...], size: [...]}")

@@ -262,6 +262,19 @@ def test_config_file_flags_and_problems(tmp_path):
         load_config(engine="kaldi")
     with pytest.raises(ConfigError, match="not a file"):
         load_config(grammar=str(tmp_path / "none.jsgf"))
+    path.write_bytes("min_score: -5.0 # \u00e9\n".encode("latin-1"))
+    with pytest.raises(ConfigError, match="not UTF-8 text"):
+        load_config(path)
+
+
+def test_a_grammar_file_that_is_not_utf8_is_refused(tmp_path):
+    from services.asr.config import ConfigError
+    from services.asr.resources import file_grammar
+
+    path = tmp_path / "g.jsgf"
+    path.write_bytes(b"#JSGF V1.0;\ngrammar g;\npublic <c> = caf\xe9;\n")
+    with pytest.raises(ConfigError, match="not UTF-8 text"):
+        file_grammar(path)
 
 
 def test_the_grammar_is_the_language_services_from_the_bus(speaker):

@@ -41,6 +41,7 @@ def test_the_same_feed_gives_the_same_parts_at_the_bands_end():
     ({"every_s": 0}, "every_s"), ({"conveyor": 3}, "conveyor"), ({"parts": []}, "parts"),
     ({"parts": [{"size": [0.04, -1, 0.04]}]}, "size"), ({"end": "middle"}, "end"),
     ({"count": -1}, "count"), ({"speed": 2}, "unknown field"), ({"prefix": "9x"}, "prefix"),
+    ({"every_s": 10**400}, "every_s"), ({"parts": [{"size": [0.04, 10**400, 0.04]}]}, "size"),
 ])
 def test_a_bad_feed_file_is_refused_with_the_reason(change, words):
     with pytest.raises(FeedError, match=words):

@@ -33,6 +33,10 @@ def test_paper_scene_is_the_cell_of_the_paper():
     ({"position": [0.1, 0.2]}, "position"),
     ({"id": "bad id!"}, "id"),
     ({"colour": "red"}, "colour"),
+    ({"position": [0.5, 10**400, 0.02]}, "position"),  # an int no float holds
+    ({"size": [0.04, 0.04, -10**309]}, "size"),
+    ({"yaw": 10**400}, "yaw"),
+    ({"position": [0.5, float("nan"), 0.02]}, "position"),
 ])
 def test_each_bad_object_gives_one_line_naming_the_object_and_field(change, field):
     with pytest.raises(SceneError) as err:
@@ -62,6 +66,21 @@ def test_not_yaml_and_not_a_mapping(tmp_path):
         parse_scene(["a", "list"])
     with pytest.raises(SceneError):
         load_scene(tmp_path / "missing.yaml")
+
+
+def test_a_file_that_is_not_utf8_is_refused_with_the_byte(tmp_path):
+    latin = tmp_path / "latin1.yaml"
+    latin.write_bytes("name: caf\u00e9\nobjects: []\n".encode("latin-1"))
+    with pytest.raises(SceneError) as err:
+        load_scene(latin)
+    assert "not UTF-8" in str(err.value) and "byte 9" in str(err.value)
+
+
+def test_a_file_nested_too_deeply_is_refused(tmp_path):
+    deep = tmp_path / "deep.yaml"
+    deep.write_text("name: t\nobjects: " + "[" * 50_000 + "]" * 50_000 + "\n")
+    with pytest.raises(SceneError, match="nested too deeply"):
+        load_scene(deep)
 
 
 def test_dump_and_load_round_trip(tmp_path):

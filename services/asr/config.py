@@ -151,7 +151,9 @@ def load_config(path: str | Path | None = None, **overrides) -> AsrConfig:
             data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
         except OSError as exc:
             raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
-        except yaml.YAMLError:
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+        except (yaml.YAMLError, RecursionError):  # RecursionError: nested too deeply
             raise ConfigError(f"{path}: not valid YAML") from None
         if not isinstance(data, dict):
             raise ConfigError(f"{path}: a config file is a mapping of setting: value")

@@ -7,7 +7,7 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 
-from .config import AsrConfig
+from .config import AsrConfig, ConfigError
 from .core import AsrCore
 from .engines import Engine, EngineError, FusedEngine, PocketsphinxEngine, VoskEngine
 
@@ -49,12 +49,21 @@ def pocketsphinx_engine(config: AsrConfig) -> PocketsphinxEngine:
 
 
 def file_grammar(path: str | Path, phrases_path: str | Path | None = None) -> StartGrammar:
-    text = Path(path).read_text(encoding="utf-8")
+    """A --grammar file (JSGF) and its --phrases file. Raises OSError when one cannot be read,
+    ConfigError when one is not UTF-8 text."""
+    text = _text(path)
     phrases: tuple[str, ...] = ()
     if phrases_path:
-        lines = Path(phrases_path).read_text(encoding="utf-8").splitlines()
+        lines = _text(phrases_path).splitlines()
         phrases = tuple(line.strip() for line in lines if line.strip())
     return StartGrammar(text, phrases, (), str(path))
+
+
+def _text(path: str | Path) -> str:
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start})") from None
 
 
 def start_grammar(config: AsrConfig) -> StartGrammar | None:

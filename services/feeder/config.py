@@ -13,12 +13,13 @@
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
+
+from shared.scene import finite
 
 
 class FeedError(ValueError):
@@ -55,7 +56,7 @@ def parse_feed(data, source: str = "<feed>") -> FeedConfig:
     if not isinstance(conveyor, str) or not conveyor:
         problems.append("conveyor: the id of a conveyor of the scene")
     every = data.get("every_s")
-    if isinstance(every, bool) or not isinstance(every, (int, float)) or not math.isfinite(every) or every <= 0:
+    if not finite(every) or every <= 0:
         problems.append("every_s: a positive number of seconds")
     count, seed = data.get("count", 0), data.get("seed", 0)
     if isinstance(count, bool) or not isinstance(count, int) or count < 0:
@@ -79,8 +80,7 @@ def parse_feed(data, source: str = "<feed>") -> FeedConfig:
             continue
         size = p["size"]
         if (not isinstance(size, list) or len(size) != 3
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
-                           for v in size)):
+                or not all(finite(v) and v > 0 for v in size)):
             problems.append(f"parts[{i}].size: three positive numbers of metres")
             continue
         props = {k: v for k, v in p.items() if k != "size"}
@@ -99,8 +99,10 @@ def load_feed(path: str | Path) -> FeedConfig:
         text = Path(path).read_text(encoding="utf-8")
     except OSError as exc:
         raise FeedError(f"{path}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise FeedError(f"{path}: not UTF-8 text (byte {exc.start})") from None
     try:
         data = yaml.safe_load(text)
-    except yaml.YAMLError:
+    except (yaml.YAMLError, RecursionError):  # RecursionError: nested too deeply
         raise FeedError(f"{path}: not valid YAML") from None
     return parse_feed(data, str(path))
