@@ -151,7 +151,8 @@ def test_edit_lines_are_parsed_or_refused_with_the_usage():
     assert (mv.id, mv.position, mv.yaw) == ("B12", (0.4, -0.3, 0.02), 1.5)
     assert parse_edit_line("/remove G11", H, "e3").id == "G11"
     for bad in ("/add", "/add {id: X}", "/add [1, 2", "/remove", "/remove a b", "/move B12 1 2",
-                "/move B12 a b c"):
+                "/move B12 a b c", "/add " + "[" * 50_000,
+                "/add " + ORANGE.replace("0.02]", "1" + "0" * 400 + "]", 1)):
         with pytest.raises(EditSyntaxError, match="Usage"):
             parse_edit_line(bad, H, "e")
 
