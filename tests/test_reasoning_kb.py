@@ -180,3 +180,21 @@ def test_the_reasoner_asks_prolog_for_the_holes():
     fresh.sync(load_scene(PAPER_SCENE).objects)
     assert fresh.cassette_plan(["R19", "R20", "R21", "R27"], "cassette") == [
         ("R19", "H1"), ("R20", "H4"), ("R21", "H2"), ("R27", "H3")]
+
+
+def test_queries_leave_nothing_on_the_prolog_threads_stack(kb):
+    """Each job runs in its own frame: without it every query left its goal's term
+    references behind (about 1.25 kB each, so a long-running reasoner ran out of stack)."""
+
+    def local_used(e):
+        v = e.Variable()
+        return e.findall(v, e.f("statistics", 2)("localused", v))[0]
+
+    facts = [Term("spatialpos", ("G11", f"B{i}", "behind", "robot")) for i in range(20)]
+    red = [Term("object", (X,)), Term("property", (X, "color", "red"))]
+    for _ in range(20):  # warm
+        kb.with_facts(facts, lambda: kb.solutions(X, red))
+    before = kb.engine.run(local_used)
+    for _ in range(500):
+        kb.with_facts(facts, lambda: kb.solutions(X, red))
+    assert kb.engine.run(local_used) - before < 20_000

@@ -63,23 +63,29 @@ class PrologThread:
         # SWI-Prolog must be cleaned up on the thread that owns it, before pyswip's own exit
         # hook tries from the main thread (which prints "Failed to stop Prolog threads").
         atexit.register(self._cleanup)
+        from pyswip import core
+
         while True:
             fn, fut = self._jobs.get()
             if not fut.set_running_or_notify_cancel():
                 continue
+            if fn is _CLEANUP:  # the engine goes, and no frame may outlive it; so does this thread
+                fut.set_result(fn(self))
+                return
+            # Each job in its own frame: the term references its goals are built of go with it
+            # (outside a frame they stayed on this thread's stack for good: 1.25 kB a query,
+            # 10 MB after 8,000). A job returns Python values, never pyswip terms.
+            frame = core.PL_open_foreign_frame()
             try:
                 fut.set_result(fn(self))
             except Exception as exc:
                 fut.set_exception(exc)
+            finally:
+                core.PL_discard_foreign_frame(frame)
 
     def _cleanup(self) -> None:
-        def job(_e):
-            from pyswip.core import PL_cleanup
-
-            PL_cleanup(0)
-
         try:
-            self.run(job, timeout=5)
+            self.run(_CLEANUP, timeout=5)
         except Exception:  # exiting anyway
             pass
 
@@ -142,6 +148,12 @@ class PrologThread:
                 core.PL_close_query(qid)
         finally:
             core.PL_discard_foreign_frame(frame)
+
+
+def _CLEANUP(_engine) -> None:
+    from pyswip.core import PL_cleanup
+
+    PL_cleanup(0)
 
 
 def to_python(value) -> Any:
