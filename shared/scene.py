@@ -169,8 +169,9 @@ def parse_scene(data, source: str = "<scene>") -> Scene:
                 if not isinstance(k, str) or not ID_PATTERN.match(k):
                     bad(label, "properties", f"key {k!r} must be a word")
                     ok = False
-                elif not isinstance(v, (str, int, float, bool)):
-                    bad(label, f"properties.{k}", "value must be a string, number or boolean")
+                elif not isinstance(v, (str, int, float, bool)) or (
+                        isinstance(v, (int, float)) and not isinstance(v, bool) and not finite(v)):
+                    bad(label, f"properties.{k}", "value must be a string, finite number or boolean")
                     ok = False
         if ok:
             objects.append(
@@ -184,11 +185,19 @@ def parse_scene(data, source: str = "<scene>") -> Scene:
                     properties={str(k): v for k, v in props.items()},
                 )
             )
+    up = dict(parents)
     for label, parent in parents:
         if parent not in seen:
             bad(label, "parent", f"unknown parent {parent!r}")
         elif parent == label:
             bad(label, "parent", "an object cannot be its own parent")
+        else:
+            chain, at = [label], parent
+            while at in up and at not in chain:
+                chain.append(at)
+                at = up[at]
+            if at == label:
+                bad(label, "parent", "parents go round in a loop: " + " -> ".join([*chain, label]))
     if problems:
         raise SceneError(problems)
     return Scene(name=name, objects=tuple(objects))

@@ -37,6 +37,8 @@ def test_paper_scene_is_the_cell_of_the_paper():
     ({"size": [0.04, 0.04, -10**309]}, "size"),
     ({"yaw": 10**400}, "yaw"),
     ({"position": [0.5, float("nan"), 0.02]}, "position"),
+    ({"properties": {"color": float("nan")}}, "properties.color"),
+    ({"properties": {"weight": 10**400}}, "properties.weight"),
 ])
 def test_each_bad_object_gives_one_line_naming_the_object_and_field(change, field):
     with pytest.raises(SceneError) as err:
@@ -66,6 +68,15 @@ def test_not_yaml_and_not_a_mapping(tmp_path):
         parse_scene(["a", "list"])
     with pytest.raises(SceneError):
         load_scene(tmp_path / "missing.yaml")
+
+
+def test_parents_that_go_round_in_a_loop_are_refused():
+    a, b = {**GOOD, "id": "A1", "parent": "B1"}, {**GOOD, "id": "B1", "parent": "A1"}
+    c = {**GOOD, "id": "C1", "parent": "A1"}  # under the loop, not in it
+    with pytest.raises(SceneError) as err:
+        parse_scene({"name": "t", "objects": [a, b, c]}, "t.yaml")
+    assert [(p.object_id, p.field) for p in err.value.problems] == [("A1", "parent"), ("B1", "parent")]
+    assert "A1 -> B1 -> A1" in str(err.value)
 
 
 def test_a_file_that_is_not_utf8_is_refused_with_the_byte(tmp_path):
