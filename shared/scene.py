@@ -65,6 +65,11 @@ class Scene:
         return f"scene {self.name}: {len(self.objects)} objects ({parts})"
 
 
+INT64 = (-(2**63), 2**63 - 1)
+"""The whole numbers a property may hold: the knowledge base's integers (SWI-Prolog's, through
+pyswip, are 64-bit; a larger one would wrap)."""
+
+
 def finite(v) -> bool:
     """A finite number, not a boolean: an int too large for a float (YAML reads 1e400 as inf,
     and 10**400 written out as an int) is not."""
@@ -172,6 +177,9 @@ def parse_scene(data, source: str = "<scene>") -> Scene:
                 elif not isinstance(v, (str, int, float, bool)) or (
                         isinstance(v, (int, float)) and not isinstance(v, bool) and not finite(v)):
                     bad(label, f"properties.{k}", "value must be a string, finite number or boolean")
+                    ok = False
+                elif isinstance(v, int) and not isinstance(v, bool) and not INT64[0] <= v <= INT64[1]:
+                    bad(label, f"properties.{k}", "a whole number must fit in 64 bits")
                     ok = False
         if ok:
             objects.append(

@@ -88,6 +88,14 @@ def test_a_fact_that_is_not_temporary_is_refused_not_dropped(kb):
     assert kb.solutions(X, [Term("spatialpos", (X, Y, "behind"))]) == []
 
 
+def test_a_whole_number_beyond_64_bits_is_left_out_not_wrapped():
+    kb = KnowledgeBase(PrologThread.get())
+    kb.sync([obj("A1", weight=10**23, n=-(2**63))])
+    facts = {f for f in kb.all_facts() if f[0] == "property" and f[1] == "A1"}
+    assert ("property", "A1", "n", -(2**63)) in facts
+    assert not any(f[2] == "weight" for f in facts)  # before: 200376420520689664
+
+
 def test_many_temporary_facts_go_in_at_once_and_all_come_out(kb):
     facts = [Term("spatialpos", (f"F{i}", f"R{i % 7}", "behind", "robot")) for i in range(500)]
     facts += [Term("inregion", (f"F{i}", "center", "robot")) for i in range(0, 500, 5)]

@@ -39,6 +39,7 @@ def test_paper_scene_is_the_cell_of_the_paper():
     ({"position": [0.5, float("nan"), 0.02]}, "position"),
     ({"properties": {"color": float("nan")}}, "properties.color"),
     ({"properties": {"weight": 10**400}}, "properties.weight"),
+    ({"properties": {"weight": 10**23}}, "properties.weight"),  # would wrap in Prolog
 ])
 def test_each_bad_object_gives_one_line_naming_the_object_and_field(change, field):
     with pytest.raises(SceneError) as err:

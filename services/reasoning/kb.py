@@ -10,6 +10,7 @@ from services.reasoning.prolog import (KB_FILE, SAFE_ATOM, PrologError, PrologTh
                                        to_python)
 from shared.terms import Term, Var, conj, render
 from shared.messages import PropertyValue, SceneObject
+from shared.scene import INT64
 
 log = logging.getLogger(__name__)
 
@@ -110,7 +111,8 @@ class KnowledgeBase:
     @staticmethod
     def _safe(fact) -> bool:
         _, key, value = fact
-        ok = bool(SAFE_ATOM.match(key)) and (isinstance(value, int) or bool(SAFE_ATOM.match(str(value))))
+        ok = bool(SAFE_ATOM.match(key)) and (INT64[0] <= value <= INT64[1] if isinstance(value, int)
+                                             else bool(SAFE_ATOM.match(str(value))))
         if not ok:
             log.warning("property not usable as atoms key=%r value=%r", key[:40], str(value)[:40])
         return ok

@@ -117,9 +117,10 @@ class PrologThread:
         """Prove name(*args) once, its arguments put straight into the query, and read the
         list at argument `read` (None: nothing). pyswip's Query reads the whole goal back
         into Python as it opens (Functor.fromTerm), and its results come back one pyswip
-        object each: about a millisecond per ten facts of a maplist(assertz, Facts), and per
-        hundred atoms of a findall, against a tenth of that here. The bindings and term
-        references go with the frame the query runs in. None when it fails or raises."""
+        object each: through it, asserting 126 facts took 15-28 ms and a findall of 152 ids
+        2.5 ms on a loaded 2-core machine, against about 2 ms and 0.6 ms here. The bindings
+        and term references go with the frame the query runs in. None when it fails or
+        raises."""
         from pyswip import core
         from pyswip.easy import getTerm, putTerm
 
