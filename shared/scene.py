@@ -81,6 +81,19 @@ def finite(v) -> bool:
         return False
 
 
+def property_problem(key, value) -> tuple[str, str] | None:
+    """What is wrong with one property of an object, as (field, message), or None. The one
+    rule for a property, wherever objects come from (a scene file, a feed file)."""
+    if not isinstance(key, str) or not ID_PATTERN.match(key):
+        return "properties", f"key {key!r} must be a word"
+    if not isinstance(value, (str, int, float, bool)) or (
+            isinstance(value, (int, float)) and not isinstance(value, bool) and not finite(value)):
+        return f"properties.{key}", "value must be a string, finite number or boolean"
+    if isinstance(value, int) and not isinstance(value, bool) and not INT64[0] <= value <= INT64[1]:
+        return f"properties.{key}", "a whole number must fit in 64 bits"
+    return None
+
+
 def _vector(value, n: int) -> tuple[float, ...] | None:
     if not isinstance(value, (list, tuple)) or len(value) != n:
         return None
@@ -171,15 +184,9 @@ def parse_scene(data, source: str = "<scene>") -> Scene:
             ok = False
         else:
             for k, v in props.items():
-                if not isinstance(k, str) or not ID_PATTERN.match(k):
-                    bad(label, "properties", f"key {k!r} must be a word")
-                    ok = False
-                elif not isinstance(v, (str, int, float, bool)) or (
-                        isinstance(v, (int, float)) and not isinstance(v, bool) and not finite(v)):
-                    bad(label, f"properties.{k}", "value must be a string, finite number or boolean")
-                    ok = False
-                elif isinstance(v, int) and not isinstance(v, bool) and not INT64[0] <= v <= INT64[1]:
-                    bad(label, f"properties.{k}", "a whole number must fit in 64 bits")
+                problem = property_problem(k, v)
+                if problem:
+                    bad(label, *problem)
                     ok = False
         if ok:
             objects.append(
@@ -193,19 +200,21 @@ def parse_scene(data, source: str = "<scene>") -> Scene:
                     properties={str(k): v for k, v in props.items()},
                 )
             )
-    up = dict(parents)
+    up, clear = dict(parents), set()  # clear: objects whose parents are known to end in a root
     for label, parent in parents:
         if parent not in seen:
             bad(label, "parent", f"unknown parent {parent!r}")
         elif parent == label:
             bad(label, "parent", "an object cannot be its own parent")
         else:
-            chain, at = [label], parent
-            while at in up and at not in chain:
-                chain.append(at)
+            chain, at = {label: None}, parent  # a dict: ordered, and found in one step
+            while at in up and at not in chain and at not in clear:
+                chain[at] = None
                 at = up[at]
             if at == label:
                 bad(label, "parent", "parents go round in a loop: " + " -> ".join([*chain, label]))
+            elif at not in chain:
+                clear.update(chain)
     if problems:
         raise SceneError(problems)
     return Scene(name=name, objects=tuple(objects))

@@ -42,6 +42,10 @@ def test_the_same_feed_gives_the_same_parts_at_the_bands_end():
     ({"parts": [{"size": [0.04, -1, 0.04]}]}, "size"), ({"end": "middle"}, "end"),
     ({"count": -1}, "count"), ({"speed": 2}, "unknown field"), ({"prefix": "9x"}, "prefix"),
     ({"every_s": 10**400}, "every_s"), ({"parts": [{"size": [0.04, 10**400, 0.04]}]}, "size"),
+    # what the scene refuses is refused here, not skipped at every delivery
+    ({"parts": [{"size": [0.03] * 3, "weight": float("nan")}]}, "weight: value must be"),
+    ({"parts": [{"size": [0.03] * 3, "n": 10**23}]}, "n: a whole number must fit in 64 bits"),
+    ({"parts": [{"size": [0.03] * 3, "bad key": "red"}]}, "must be a word"),
 ])
 def test_a_bad_feed_file_is_refused_with_the_reason(change, words):
     with pytest.raises(FeedError, match=words):

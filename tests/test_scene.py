@@ -80,6 +80,16 @@ def test_parents_that_go_round_in_a_loop_are_refused():
     assert "A1 -> B1 -> A1" in str(err.value)
 
 
+def test_a_long_chain_of_parents_loads_in_linear_time():
+    """Each chain is walked once: a 5,000-long chain took minutes with a walk per object."""
+    import time
+
+    chain = [{**GOOD, "id": "A0"}] + [{**GOOD, "id": f"A{i}", "parent": f"A{i - 1}"} for i in range(1, 5000)]
+    t = time.perf_counter()
+    assert len(parse_scene({"name": "t", "objects": chain}, "t.yaml").objects) == 5000
+    assert time.perf_counter() - t < 5.0
+
+
 def test_a_file_that_is_not_utf8_is_refused_with_the_byte(tmp_path):
     latin = tmp_path / "latin1.yaml"
     latin.write_bytes("name: caf\u00e9\nobjects: []\n".encode("latin-1"))

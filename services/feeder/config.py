@@ -19,7 +19,7 @@ from pathlib import Path
 
 import yaml
 
-from shared.scene import finite
+from shared.scene import finite, property_problem
 
 
 class FeedError(ValueError):
@@ -84,8 +84,10 @@ def parse_feed(data, source: str = "<feed>") -> FeedConfig:
             problems.append(f"parts[{i}].size: three positive numbers of metres")
             continue
         props = {k: v for k, v in p.items() if k != "size"}
-        if not all(isinstance(k, str) and isinstance(v, (str, int, float, bool)) for k, v in props.items()):
-            problems.append(f"parts[{i}]: properties are word: value")
+        wrong = [problem for k, v in props.items() if (problem := property_problem(k, v))]
+        if wrong:
+            problems += [f"parts[{i}].{field.removeprefix('properties.')}: {message}"
+                         for field, message in wrong]
             continue
         kinds.append(PartKind(tuple(float(v) for v in size), props))
     if problems:
