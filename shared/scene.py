@@ -86,10 +86,11 @@ def property_problem(key, value) -> tuple[str, str] | None:
     rule for a property, wherever objects come from (a scene file, a feed file)."""
     if not isinstance(key, str) or not ID_PATTERN.match(key):
         return "properties", f"key {key!r} must be a word"
-    if not isinstance(value, (str, int, float, bool)) or (
-            isinstance(value, (int, float)) and not isinstance(value, bool) and not finite(value)):
+    if isinstance(value, (str, bool)):
+        return None
+    if not finite(value):
         return f"properties.{key}", "value must be a string, finite number or boolean"
-    if isinstance(value, int) and not isinstance(value, bool) and not INT64[0] <= value <= INT64[1]:
+    if isinstance(value, int) and not INT64[0] <= value <= INT64[1]:
         return f"properties.{key}", "a whole number must fit in 64 bits"
     return None
 

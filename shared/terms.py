@@ -43,6 +43,17 @@ def neg(goal: Term) -> Term:
     return Term("\\+", (goal,))
 
 
+def variables(v: Value) -> set[str]:
+    """The names of the variables in a value."""
+    if isinstance(v, Var):
+        return {v.name}
+    if isinstance(v, Term):
+        return set().union(*map(variables, v.args))
+    if isinstance(v, tuple):
+        return set().union(*map(variables, v))
+    return set()
+
+
 def flatten(goal: Term) -> list[Term]:
     if goal.name == "," and len(goal.args) == 2:
         return flatten(goal.args[0]) + flatten(goal.args[1])

@@ -40,15 +40,27 @@ PERSON_AT = (1.0, 0.0, 0.8)
 """A person across the bench from the robot, for 'from my side'."""
 
 
-@pytest.fixture(scope="module")
-def world():
-    scene = load_scene(PAPER_SCENE)
+def _scene_world(scene):
+    """The reasoner's knowledge base, its resolver (the real spatial core in this process) and
+    the language core, on one scene."""
     kb = KnowledgeBase(PrologThread.get())
     kb.sync(scene.objects)
     model = SceneModel.from_scene(scene, load_config(person=PERSON_AT))
-    resolver = Resolver(kb, BusSpatial(DirectSpatial(model), Stamp()))
-    language = LanguageCore(load_grammar(), LanguageConfig(), scene.objects)
-    return kb, resolver, language
+    core = LanguageCore(load_grammar(), LanguageConfig(), scene.objects)
+    return kb, Resolver(kb, BusSpatial(DirectSpatial(model), Stamp())), core
+
+
+@pytest.fixture(scope="module")
+def world():
+    return _scene_world(load_scene(PAPER_SCENE))
+
+
+def _prove_printed(kb: KnowledgeBase, goals: str, proof) -> list[str]:
+    """The printed goals proved in the paper's order, read by Prolog (an 'all' proves each
+    object of its bag)."""
+    if proof.described.collect is not None:
+        goals += f", member({proof.template.name}, {proof.described.collect.name})"
+    return _prove_text(kb, goals, proof.template.name, proof.facts)
 
 
 def _prove_text(kb: KnowledgeBase, text: str, var: str, facts) -> list[str]:
@@ -112,11 +124,8 @@ def test_the_printed_goals_are_proved_and_give_the_reasoners_candidates(world, e
     if proof.described is None:  # 'you': a constant, nothing to prove
         assert reasoner.ids == proof.constants
         return
-    text = u.goals
-    if proof.described.collect is not None:
-        text += f", member({proof.template.name}, {proof.described.collect.name})"
-    proved = _prove_text(kb, text, proof.template.name, proof.facts)
-    assert tuple(proved) == reasoner.ids, (text, [str(f) for f in proof.facts])
+    proved = _prove_printed(kb, u.goals, proof)
+    assert tuple(proved) == reasoner.ids, (u.goals, [str(f) for f in proof.facts])
 
 
 def test_the_corpus_exercises_every_kind_of_goal(world):
@@ -142,14 +151,6 @@ def test_a_proof_finds_something_for_most_of_the_corpus(world):
 
 
 # ---- the order the reasoner proves in (resolve.proof_order) gives the paper order's answers
-def _scene_world(scene):
-    kb = KnowledgeBase(PrologThread.get())
-    kb.sync(scene.objects)
-    model = SceneModel.from_scene(scene, load_config(person=PERSON_AT))
-    core = LanguageCore(load_grammar(), LanguageConfig(), scene.objects)
-    return kb, Resolver(kb, BusSpatial(DirectSpatial(model), Stamp())), core
-
-
 @pytest.mark.parametrize("seed", range(6))
 def test_the_reasoners_proof_order_finds_what_the_papers_order_finds(seed):
     """On seeded random scenes, for seeded sentences of each scene's own speech grammar: the
@@ -177,12 +178,9 @@ def test_the_reasoners_proof_order_finds_what_the_papers_order_finds(seed):
             continue
         if proof.described is None or (proof.place and proof.spot is None):
             continue
-        text = u.goals
-        if proof.described.collect is not None:
-            text += f", member({proof.template.name}, {proof.described.collect.name})"
-        assert tuple(_prove_text(kb, text, proof.template.name, proof.facts)) == got, text
+        assert tuple(_prove_printed(kb, u.goals, proof)) == got, u.goals
         proved += 1
-        with_relation += "spatialpos(" in text or "inregion(" in text
+        with_relation += "spatialpos(" in u.goals or "inregion(" in u.goals
         nonempty += bool(got)
     assert proved >= 30 and with_relation >= 15 and nonempty >= 10, (proved, with_relation, nonempty)
 

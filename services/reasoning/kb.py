@@ -171,9 +171,8 @@ class KnowledgeBase:
         """Run fn() with temporary facts asserted (kb.pl's spatialpos/4, inregion/3, ...), then retract
         them, whatever happens."""
 
-        temporary = set(TEMPORARY)
         for f in facts:
-            if (f.name, len(f.args)) not in temporary:
+            if (f.name, len(f.args)) not in TEMPORARY:
                 raise PrologError(f"not a temporary fact of kb.pl: {render(f)}")
 
         def add(e):

@@ -69,7 +69,7 @@ class PrologThread:
             fn, fut = self._jobs.get()
             if not fut.set_running_or_notify_cancel():
                 continue
-            if fn is _CLEANUP:  # the engine goes, and no frame may outlive it; so does this thread
+            if fn is _shut_down:  # the engine goes, and no frame may outlive it; so does this thread
                 fut.set_result(fn(self))
                 return
             # Each job in its own frame: the term references its goals are built of go with it
@@ -85,7 +85,7 @@ class PrologThread:
 
     def _cleanup(self) -> None:
         try:
-            self.run(_CLEANUP, timeout=5)
+            self.run(_shut_down, timeout=5)
         except Exception:  # exiting anyway
             pass
 
@@ -118,40 +118,35 @@ class PrologThread:
         list at argument `read` (None: nothing). pyswip's Query reads the whole goal back
         into Python as it opens (Functor.fromTerm), and its results come back one pyswip
         object each: through it, asserting 126 facts took 15-28 ms and a findall of 152 ids
-        2.5 ms on a loaded 2-core machine, against about 2 ms and 0.6 ms here. The bindings
-        and term references go with the frame the query runs in. None when it fails or
-        raises."""
+        2.5 ms on a loaded 2-core machine, against about 2 ms and 0.6 ms here. Its term
+        references go with the job's frame (_main). None when it fails or raises."""
         from pyswip import core
         from pyswip.easy import getTerm, putTerm
 
-        frame = core.PL_open_foreign_frame()
+        a0 = core.PL_new_term_refs(len(args))
+        for i, arg in enumerate(args):
+            putTerm(a0 + i, arg)
+        pred = core.PL_pred(core.PL_new_functor(core.PL_new_atom(name.encode()), len(args)), None)
+        qid = core.PL_open_query(None, core.PL_Q_NODEBUG | core.PL_Q_CATCH_EXCEPTION, pred, a0)
         try:
-            a0 = core.PL_new_term_refs(len(args))
-            for i, arg in enumerate(args):
-                putTerm(a0 + i, arg)
-            pred = core.PL_pred(core.PL_new_functor(core.PL_new_atom(name.encode()), len(args)), None)
-            qid = core.PL_open_query(None, core.PL_Q_NODEBUG | core.PL_Q_CATCH_EXCEPTION, pred, a0)
-            try:
-                if not core.PL_next_solution(qid):
-                    return None
-                if read is None:
-                    return []
-                out, tail, head = [], core.PL_copy_term_ref(a0 + read), core.PL_new_term_ref()
-                chars = ctypes.c_char_p()
-                while core.PL_get_list(tail, head, tail):
-                    if core.PL_get_chars(head, ctypes.byref(chars), core.CVT_ATOM | core.REP_UTF8):
-                        out.append(chars.value.decode())
-                    else:
-                        out.append(getTerm(head))
-                        head = core.PL_new_term_ref()
-                return out
-            finally:
-                core.PL_close_query(qid)
+            if not core.PL_next_solution(qid):
+                return None
+            if read is None:
+                return []
+            out, tail, head = [], core.PL_copy_term_ref(a0 + read), core.PL_new_term_ref()
+            chars = ctypes.c_char_p()
+            while core.PL_get_list(tail, head, tail):
+                if core.PL_get_chars(head, ctypes.byref(chars), core.CVT_ATOM | core.REP_UTF8):
+                    out.append(chars.value.decode())
+                else:
+                    out.append(getTerm(head))
+                    head = core.PL_new_term_ref()
+            return out
         finally:
-            core.PL_discard_foreign_frame(frame)
+            core.PL_close_query(qid)
 
 
-def _CLEANUP(_engine) -> None:
+def _shut_down(_engine) -> None:
     from pyswip.core import PL_cleanup
 
     PL_cleanup(0)

@@ -22,7 +22,7 @@ from typing import Protocol
 from services.reasoning.kb import KnowledgeBase
 from shared.goals import CommandGoals, Described, RelationGoals, command_goals
 from shared.messages import Command, Description
-from shared.terms import Term, Value, Var, conj, flatten
+from shared.terms import Term, Value, Var, conj, flatten, variables
 
 
 class SpatialClient(Protocol):
@@ -220,16 +220,6 @@ LOOKUPS = {("spatialpos", 3), ("spatialpos", 4), ("inregion", 2), ("inregion", 3
 """The goals that only look up a query's temporary facts: a few per figure, indexed by it."""
 
 
-def _vars(v: Value) -> set[str]:
-    if isinstance(v, Var):
-        return {v.name}
-    if isinstance(v, Term):
-        return set().union(*map(_vars, v.args)) if v.args else set()
-    if isinstance(v, tuple):
-        return set().union(*map(_vars, v)) if v else set()
-    return set()
-
-
 def proof_order(goals: list[Term], bound: frozenset[str] = frozenset()) -> list[Term]:
     """The same conjunction, in an order Prolog proves faster: a lookup of a relation's
     temporary facts (spatialpos/inregion) moves up to where its figure is bound, ahead of its
@@ -250,7 +240,7 @@ def proof_order(goals: list[Term], bound: frozenset[str] = frozenset()) -> list[
     while rest:
         goal = _inner(rest.pop(_next(rest, known)), frozenset(known))
         out.append(goal)
-        known |= _bag(goal) if goal.name in OPAQUE else _vars(goal)
+        known |= _bag(goal) if goal.name in OPAQUE else variables(goal)
     return out
 
 
@@ -262,16 +252,16 @@ template, a negation's own variables): a lookup that would bind one does not mov
 def _next(rest: list[Term], known: set[str]) -> int:
     """The first lookup whose figure is bound and that may move up to here, else the next goal."""
     for k, g in enumerate(rest):
-        if (g.name, len(g.args)) in LOOKUPS and _vars(g.args[0]) <= known:
-            binds = _vars(g) - known
-            if not any(b.name in OPAQUE and _vars(b) & binds for b in rest[:k]):
+        if (g.name, len(g.args)) in LOOKUPS and variables(g.args[0]) <= known:
+            binds = variables(g) - known
+            if not any(b.name in OPAQUE and variables(b) & binds for b in rest[:k]):
                 return k
     return 0
 
 
 def _bag(goal: Term) -> set[str]:
     """What an opaque goal binds outside: a findall's bag, else nothing."""
-    return _vars(goal.args[2]) if goal.name == "findall" else set()
+    return variables(goal.args[2]) if goal.name == "findall" else set()
 
 
 def _inner(goal: Term, bound: frozenset[str]) -> Term:
