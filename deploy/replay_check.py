@@ -351,19 +351,54 @@ def feed(
             robot=robot,
             asr_engine=engine if "asr" in services else None,
         )
+        sim = stack.nodes.get("sim")
+        clock = sim_clock(records)
+        if sim is not None:
+            sim.drive(clock.halted)  # type: ignore[attr-defined]  # the stack's sim is a SimNode
         built()
         try:
             for r in records:
+                edit = (
+                    r.key == m.SCENE_EDITED.key and r.msg.request is not None and "sim" in services
+                )
+                if sim is not None and (r.key in INPUTS or edit):
+                    sim.run_to(clock.joints_before[r.index])  # type: ignore[attr-defined]
                 if r.key in INPUTS:
                     stack.client.publish_raw(r.key, r.payload, m.schema_name(type(r.msg)))
-                elif (
-                    r.key == m.SCENE_EDITED.key and r.msg.request is not None and "sim" in services
-                ):
-                    stack.client.request(
-                        m.SCENE_EDIT, r.msg.request
-                    )  # a live cell's edit, asked again
+                elif edit:
+                    stack.client.request(m.SCENE_EDIT, r.msg.request)  # a live cell's, again
+            if sim is not None:
+                sim.run_to(None)  # type: ignore[attr-defined]
         finally:
             stack.close()
+
+
+@dataclass(frozen=True)
+class SimClock:
+    """The sim's progress as a recording saw it, for the replay to run the physics on.
+
+    joints_before: for each record (by index), the sequence number of the last joint state the
+      sim had sent before it (-1: none yet): an input is replayed once the sim has run that
+      far, so a word said while the arm moved is heard while it moves.
+    halted: (command_id, step) -> the stamps of the sim's halted events for that step, in
+      order: where each halt took hold."""
+
+    joints_before: list[int]
+    halted: dict[tuple[str, int], list[int]]
+
+
+def sim_clock(records) -> SimClock:
+    before: list[int] = []
+    halted: dict[tuple[str, int], list[int]] = {}
+    seq = -1
+    for r in records:
+        before.append(seq)
+        source = r.msg.header.source
+        if r.key == m.JOINTS.key and source == "sim":
+            seq = max(seq, r.msg.header.seq)
+        elif r.key == m.SIM_EVENT.key and source == "sim" and r.msg.status == "halted":
+            halted.setdefault((r.msg.command_id, r.msg.step), []).append(r.msg.header.stamp_ns)
+    return SimClock(before, halted)
 
 
 def replay(path: Path, built=lambda: None) -> tuple[dict[str, list[bytes]], dict[str, list[bytes]]]:
@@ -455,3 +490,66 @@ def check_recording(
             f"{len(recorded)} topics; {how}{heard}"
         )
     return 0 if result.ok else 1
+
+
+@dataclass(frozen=True)
+class StopHeard:
+    """A halt caused by a spoken word while the arm moved, on the replay's clock (sim time)."""
+
+    turn: int
+    word: str
+    latency_s: float
+    """From the end of the word (its last sample above a tenth of the peak) to the halted
+    event: the chunk holding that sample is replayed when the sim has sent the joint state
+    the recording shows before it, so the word ends (chunk's end - word's end) before that
+    joint state's stamp."""
+    at_s: float
+    """How far into its step the arm was halted."""
+
+
+def stops_heard(records) -> list[StopHeard]:
+    """Each utterance of a recording's audio after which the sim halted a step: its word's end
+    to the halted event, on the replay's clock (SimClock). The same on the recording (its
+    stamps) and, when the replay matches, on the replay."""
+    import numpy as np
+
+    from shared.audio import RATE_HZ, word_end
+
+    records = list(records)
+    clock = sim_clock(records)
+    stamp_of = {
+        r.msg.header.seq: r.msg.header.stamp_ns
+        for r in records
+        if r.key == m.JOINTS.key and r.msg.header.source == "sim"
+    }
+    chunks: dict[int, list] = {}
+    for r in records:
+        if r.key == m.AUDIO_IN.key:
+            chunks.setdefault(r.msg.utterance_id, []).append(r)
+    heard: dict[int, set[str]] = {}  # turn -> the words accepted in it (the spotter's too)
+    for r in records:
+        if r.key == m.UTTERANCE.key and r.msg.accepted:
+            heard.setdefault(r.msg.turn, set()).add(r.msg.text)
+    out: list[StopHeard] = []
+    for uid, rs in chunks.items():
+        pcm = [np.frombuffer(r.msg.pcm, dtype="<i2") for r in rs]
+        end = word_end(np.concatenate(pcm))
+        lengths = np.cumsum([len(p) for p in pcm]) / RATE_HZ
+        k = int(np.searchsorted(lengths, end - 1e-9))  # the chunk the word ends in
+        seq = clock.joints_before[rs[k].index]
+        if seq < 0:
+            continue
+        word_ns = stamp_of[seq] - int(round((lengths[k] - end) * 1e9))
+        after = next(
+            (
+                r.msg
+                for r in records[rs[k].index :]
+                if r.key == m.SIM_EVENT.key and r.msg.status == "halted"
+            ),
+            None,
+        )
+        words = heard.get(uid, set()) & {"stop", "halt"}
+        if after is None or after.header.stamp_ns < word_ns or not words:
+            continue
+        out.append(StopHeard(uid, min(words), (after.header.stamp_ns - word_ns) / 1e9, after.at_s))
+    return out

@@ -15,12 +15,14 @@ from services.sim.node import SimNode
 from services.sim.script import pick_and_place
 from shared.bus import MemoryBus
 from shared.messages import (
+    HALT,
     JOINTS,
     RENDER,
     SCENE,
     SCENE_GET,
     SIM_EVENT,
     TRAJECTORY,
+    Halt,
     RenderRequest,
     SceneRequest,
 )
@@ -120,3 +122,46 @@ def test_bad_config_is_refused_at_start(tmp_path):
         SimConfig(scene=tmp_path / "nope.yaml").check()
     with pytest.raises(ConfigError, match="timestep"):
         SimConfig(timestep=0.5).check()
+
+
+def _first_move(node, test):
+    scene = load_scene(PAPER_SCENE)
+    planner = SimCore(node.cell, SimConfig(), test.stamper)  # only to read the start pose
+    return pick_and_place(planner, scene, "Y23", "conveyor_right")[0]
+
+
+def test_a_live_run_halted_mid_move_then_driven_on_its_clock_halts_at_the_same_step():
+    """Replay's clock (deploy/replay_check.py): the physics runs only as far as asked, and a
+    halt sent early takes hold at the stamp the recording's halted event carries; one sent
+    after its stamp, or for a step never halted there, at once."""
+
+    def run(driven_to: int | None, halt_after: int, halted=None):
+        hub = MemoryBus("sim")
+        node = SimNode(hub, SimConfig())
+        test = hub.endpoint("test")
+        events: list = []
+        joints: list = []
+        test.subscribe(SIM_EVENT, events.append)
+        test.subscribe(JOINTS, joints.append)
+        node.activate()
+        node.drive(halted or {})
+        traj = _first_move(node, test)
+        test.publish(TRAJECTORY, traj)
+        assert events == [] and node.core.busy  # driven: nothing runs on its own
+        node.run_to(halt_after)
+        assert joints[-1].header.seq == halt_after  # stopped right at that joint state
+        test.publish(HALT, Halt(header=test.header(HALT, 0), command_id=traj.command_id, step=0))
+        node.run_to(driven_to)
+        node.close()
+        return [e for e in events if e.status == "halted"], joints
+
+    (early,), _ = run(None, 5)  # as a live run would: the halt takes hold at once
+    (later,), live = run(None, 9)
+    assert later.header.stamp_ns > early.header.stamp_ns and later.at_s > early.at_s
+    # the halt heard at joint state 5, the recording's halt at joint state 9's stamp
+    (replayed,), joints = run(None, 5, {(later.command_id, later.step): [later.header.stamp_ns]})
+    assert replayed == later
+    assert [j.positions for j in joints] == [j.positions for j in live]
+    # a halt heard after the stamp it should have taken hold at takes hold at once
+    (late,), _ = run(None, 9, {(early.command_id, early.step): [early.header.stamp_ns]})
+    assert late.header.stamp_ns == later.header.stamp_ns

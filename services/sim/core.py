@@ -237,6 +237,11 @@ class SimCore:
         """Simulated seconds since the cell was built."""
         return self.steps * self.dt_ns / 1e9
 
+    @property
+    def now_ns(self) -> int:
+        """The stamp an output made now would carry."""
+        return max(self._stamp(), self._last_ns)
+
     def start_outputs(self) -> list[Output]:
         return [(SCENE, self.scene_state), (JOINTS, self.joint_state)]
 
@@ -497,7 +502,7 @@ class SimCore:
         return self._base_ns + (self.steps - self._base_steps) * self.dt_ns
 
     def _header(self, topic: Topic) -> Header:
-        ns = max(self._stamp(), self._last_ns)
+        ns = self.now_ns
         self._last_ns = ns
         return self.stamper.header(topic.key, ns)
 

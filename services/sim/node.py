@@ -11,7 +11,8 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Callable
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
 
 from services.sim import camera
 from services.sim.cell import build_cell
@@ -89,6 +90,11 @@ class SimNode:
         self._renderer = None
         self._render_error = ""
         self._resender: threading.Thread | None = None
+        # replay (drive): the physics runs on the recording's clock, halts take hold where
+        # the recording's did
+        self._driven = False
+        self._halt_stamps: dict[tuple[str, int], deque[int]] = {}
+        self._pending: list[tuple[int, Halt]] = []
         self._state = StateFile(state_dir, "sim", SimMemory)
         self.core.checkpointing = self._state.enabled
         self._saved: SimMemory | None = None
@@ -159,7 +165,8 @@ class SimNode:
         )
         self._emit(self.core.submit(traj))
         if self._soon is None:
-            self._emit(self.core.run_until_idle())
+            if not self._driven:  # replay's runs in run_to
+                self._emit(self.core.run_until_idle())
         elif self.core.busy and not self._ticking:
             self._ticking = True
             self._pace = (time.monotonic(), self.core.sim_time)
@@ -169,7 +176,41 @@ class SimNode:
         """'stop': between two physics slices (SLICE_S, REALTIME_SLICE_S paced), the arm stops
         at the next control step."""
         log.info("halt command=%s step=%d", halt.command_id, halt.step)
+        stamps = self._halt_stamps.get((halt.command_id, halt.step))
+        if stamps:
+            due = stamps.popleft()
+            if self._driven and self.core.now_ns < due:  # replay: where the recording's took hold
+                self._pending.append((due, halt))
+                return
         self._emit(self.core.halt(halt.command_id, halt.step))
+
+    # -- replay: the recording's clock (deploy/replay_check.py) ------------------------------
+
+    def drive(self, halted: Mapping[tuple[str, int], Sequence[int]]) -> None:
+        """Replay on a bus without a dispatcher: the physics runs only in `run_to`, between
+        the recording's inputs, as far as it had run when each input arrived; and a halt for
+        a step takes hold at the control step whose stamp the recording's halted event for it
+        carries (`halted`: (command_id, step) -> those stamps, in order). Live, a halt takes
+        hold a few slices after the word that caused it, a lag the in-memory bus does not
+        have; a halt the replayed stack did not send is never applied."""
+        self._driven = True
+        self._halt_stamps = {key: deque(stamps) for key, stamps in halted.items()}
+
+    def run_to(self, joints_seq: int | None) -> None:
+        """Replay: run the physics until the sim has sent its joint state of sequence number
+        `joints_seq` (None: until it is idle), one control step at a time, taking each held
+        halt at its stamp."""
+        step_s = self.config.timestep
+        while self.core.busy or self._pending:
+            for due, halt in list(self._pending):
+                if self.core.now_ns >= due or not self.core.busy:
+                    self._pending.remove((due, halt))
+                    self._emit(self.core.halt(halt.command_id, halt.step))
+            if not self.core.busy:
+                break
+            if joints_seq is not None and self.core.joint_state.header.seq >= joints_seq:
+                break
+            self._emit(self.core.advance(step_s))
 
     def on_scene_get(self, _request: SceneRequest) -> SceneState:
         return self.core.scene_state
