@@ -234,3 +234,49 @@ def test_a_recording_is_read_back_typed():
     for path in RECORDINGS:
         records = list(read_recording(path))
         assert records[0].index == 0 and all(r.msg.header.source for r in records)
+
+
+STOP_LIMIT_S = 0.2
+"""Issue 39: a spoken stop halts the arm within 200 ms of the end of the word (sim time)."""
+
+
+def _halted(frames: dict[str, list[bytes]]) -> list:
+    from shared import messages as m
+
+    events = (m.decode(f, m.ExecutionEvent) for f in frames.get(m.SIM_EVENT.key, []))
+    return [e for e in events if e.status == "halted"]
+
+
+def test_a_stop_said_while_the_arm_moved_halts_it_in_the_replay_where_it_did(native):
+    """The recording of a spoken "stop" during an execute (make record's `stop` session): its
+    replay hears the word while the arm moves (the physics runs on the recording's clock,
+    replay_check.SimClock), halts the same step at the same control step, within 200 ms of the
+    end of the word, and the replies say what was done and what was not."""
+    from shared import messages as m
+
+    with_stops = {p.stem: replay_check.stops_heard(read_recording(p)) for p in RECORDINGS}
+    with_stops = {name: s for name, s in with_stops.items() if s}
+    assert with_stops, "no recording holds a stop said while the arm moved"
+    for name, stops in with_stops.items():
+        recorded, replayed = native[name]
+        assert _halted(replayed) == _halted(recorded) != []
+        assert all(s.latency_s <= STOP_LIMIT_S for s in stops), stops
+        replies = [m.decode(f, m.Reply) for f in replayed[m.REPLY.key]]
+        texts = [r.text for r in replies]
+        assert "Stopping." in texts, texts
+        ended = [r for r in replies if r.kind == "stopped" and r.text.startswith("I stopped.")]
+        assert ended and all("Not done: " in r.text for r in ended), texts
+
+
+def test_without_the_recordings_clock_the_stop_is_heard_too_late(monkeypatch):
+    """The same recording replayed with the physics run to the end of each trajectory at once
+    (as the in-memory stack does for chat): the word comes after the move, nothing halts, and
+    the check says so."""
+    from services.sim.node import SimNode
+
+    path = next((p for p in RECORDINGS if replay_check.stops_heard(read_recording(p))), None)
+    assert path is not None, "no recording holds a stop said while the arm moved"
+    monkeypatch.setattr(SimNode, "drive", lambda self, halted: None)
+    recorded, replayed = replay_check.replay(path)
+    assert _halted(replayed) != _halted(recorded)
+    assert not replay_check.compare(recorded, replayed).ok
