@@ -39,8 +39,8 @@ from pathlib import Path
 
 POWERS = (0.5, 0.75, 1.0, 1.25)
 """The length priors --powers searches (without it: the one tuned.json holds, kept)."""
-OPENING_GRID = (0.0, 3.0)
-WORD_GRID = (0.0, 1.0)
+OPENING_GRID = (0.0, 0.5, 1.0, 2.0, 3.0)
+WORD_GRID = (0.0, 0.5, 1.0)
 WEIGHTS = ((0.0, 0.0), (3.0, 1.0))
 """The weights tried (opening, word) without --grid: none, and one of each. --grid searches
 OPENING_GRID then WORD_GRID (coordinate search)."""
@@ -102,7 +102,14 @@ def right_count(wh, records, encoded, config, conditions) -> int:
         r.whisper = {}
     wh.length_power = config.whisper_length_power
     search_all(wh, subset, config, conditions, encoded=[encoded[i] for i in keep])
-    return sum(right(r, h.decoded.text) for r in subset for h in r.whisper.values())
+    total = 0
+    for r in subset:
+        heard = [right(r, h.decoded.text) for h in r.whisper.values()]
+        # a sentence said in one state only (an answer: only after "Did you say ...?") has
+        # no "against" search: it counts once for each condition, as the unweighted
+        # baseline (twice heard alone) counts it
+        total += sum(heard) * len(conditions) // len(heard) if heard else 0
+    return total
 
 
 def tune(records, config, by_power, by_weights) -> dict:
