@@ -1,6 +1,8 @@
 """The paper's three dialogues (deploy/dialogues.yaml) and the checks of their outcome: the
 replies the paper prints, and where the objects must end. Used by `make demo`, the dialogue
-tests and the recordings."""
+tests and the recordings. deploy/dialogues_paced.yaml (PACED_FILE) holds a dialogue that is
+not the paper's and is played only at a person's pace (`benchtalk demo --paced`, `--record`):
+"stop" said while the arm moves."""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ import yaml
 from shared.messages import SceneObject
 
 FILE = Path(__file__).with_name("dialogues.yaml")
+PACED_FILE = Path(__file__).with_name("dialogues_paced.yaml")
 TOLERANCE = 0.01
 """Metres: an object more than 1 cm from where it was sent has not arrived."""
 
@@ -21,6 +24,14 @@ TOLERANCE = 0.01
 class Turn:
     user: str
     robot: str | None
+    """The reply word for word; None: any (the checks below may still apply)."""
+    while_moving: bool = False
+    """Said once a moving step of the execution the turn before started has begun, without
+    waiting for that turn's reply (it comes when the execution ends, after this one's)."""
+    robot_starts: str | None = None
+    """The reply starts so."""
+    robot_includes: str | None = None
+    """The reply says this somewhere."""
 
 
 @dataclass(frozen=True)
@@ -46,7 +57,16 @@ def load(path: Path = FILE) -> list[Dialogue]:
         Dialogue(
             d["name"],
             d.get("note", ""),
-            tuple(Turn(t["user"], t.get("robot")) for t in d["turns"]),
+            tuple(
+                Turn(
+                    t["user"],
+                    t.get("robot"),
+                    bool(t.get("while_moving", False)),
+                    t.get("robot_starts"),
+                    t.get("robot_includes"),
+                )
+                for t in d["turns"]
+            ),
             tuple(d.get("end", ())),
         )
         for d in data["dialogues"]
@@ -56,6 +76,10 @@ def load(path: Path = FILE) -> list[Dialogue]:
 def reply_problem(turn: Turn, said: str) -> str | None:
     if turn.robot is not None and said != turn.robot:
         return f"to {turn.user!r} the paper's robot says {turn.robot!r}, ours said {said!r}"
+    if turn.robot_starts is not None and not said.startswith(turn.robot_starts):
+        return f"to {turn.user!r} the robot's reply should start {turn.robot_starts!r}: {said!r}"
+    if turn.robot_includes is not None and turn.robot_includes not in said:
+        return f"to {turn.user!r} the robot's reply should say {turn.robot_includes!r}: {said!r}"
     return None
 
 
@@ -125,6 +149,15 @@ def end_problems(d: Dialogue, objects: dict[str, SceneObject]) -> list[str]:
                     problems.append(f"{hole.id} holds two objects")
                 else:
                     used.add(hole.id)
+        elif rule.get("some_in_no_hole"):  # an execution stopped before its end
+            holes = [o for o in objects.values() if o.type == "hole"]
+            of_colour = [
+                o
+                for o in objects.values()
+                if o.type == "manufacturing" and o.properties.get("color") == rule.get("color")
+            ]
+            if of_colour and all(any(in_hole(o, h) for h in holes) for o in of_colour):
+                problems.append(f"every {rule.get('color')} object is in a hole")
     return problems
 
 

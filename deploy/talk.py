@@ -4,7 +4,9 @@ the Utterance the service answers with. For the spoken demo and the end-to-end t
 
 Stamps are given, never read from a clock: chunk k of an utterance stamped T carries
 T + k * chunk duration, and the service stamps its Utterance with the final chunk's stamp, so
-a run is reproduced bit for bit by a replay.
+a run is reproduced bit for bit by a replay. Paced (send_paced, Talker(paced=True)), the audio
+goes out as a microphone's would (services/asr/mic.py): 30 ms chunks, each published when its
+last sample is due and stamped then.
 """
 
 from __future__ import annotations
@@ -16,10 +18,12 @@ import numpy as np
 
 from deploy.voices import ESPEAK_VOICES, Speaker, Voice
 from shared.audio import RATE_HZ, pcm_bytes
-from shared.bus import Bus
+from shared.bus import Bus, wall_ns
 from shared.messages import AUDIO_IN, UTTERANCE, AudioChunk, Utterance
 
 CHUNK_MS = 100
+MIC_CHUNK_MS = 30
+"""The microphone's chunk (services/asr/mic.py: FRAME x CHUNK_FRAMES at 16 kHz)."""
 
 
 def audio_chunks(
@@ -66,16 +70,60 @@ def send(
     return final_stamp(samples, stamp_ns, rate_hz)
 
 
+def send_paced(
+    bus: Bus,
+    samples: np.ndarray,
+    utterance_id: int,
+    stamp_ns: int,
+    rate_hz: int = RATE_HZ,
+    chunk_ms: int = MIC_CHUNK_MS,
+    clock=wall_ns,
+    sleep=time.sleep,
+) -> int:
+    """Publish an utterance's audio on AUDIO_IN as it is said, its first sample at `stamp_ns`
+    (wall ns; normally now): chunk k when its last sample is due, stamped with that moment.
+    Returns the final chunk's stamp (the Utterance's). `clock` and `sleep`: for tests."""
+    step = max(1, rate_hz * chunk_ms // 1000)
+    n = len(samples)
+    starts = range(0, n, step) if n else range(1)
+    for k, i in enumerate(starts):
+        due = stamp_ns + min(i + step, n) * 1_000_000_000 // rate_hz
+        wait = (due - clock()) / 1e9
+        if wait > 0:
+            sleep(wait)  # the audio's own pace: a chunk is not out before it has been said
+        bus.publish(
+            AUDIO_IN,
+            AudioChunk(
+                header=bus.header(AUDIO_IN, due),
+                rate_hz=rate_hz,
+                pcm=pcm_bytes(samples[i : i + step]),
+                utterance_id=utterance_id,
+                final=i + step >= n,
+            ),
+        )
+    return due
+
+
 class Talker:
     """Says lines to the asr service on a bus and waits for what it heard.
 
     talker = Talker(bus)                      # the test's or the demo's own ZenohBus
     heard = talker.say("pick up a yellow object", turn=1, stamp_ns=1_000_000_000)
     heard.accepted, heard.text               # the Utterance the service published
+
+    paced: the audio goes out as it is said (send_paced, from `stamp_ns`: give wall_ns()),
+    else all at once (send).
     """
 
-    def __init__(self, bus: Bus, voice: Voice = ESPEAK_VOICES[0], speaker: Speaker | None = None):
+    def __init__(
+        self,
+        bus: Bus,
+        voice: Voice = ESPEAK_VOICES[0],
+        speaker: Speaker | None = None,
+        paced: bool = False,
+    ):
         self.bus = bus
+        self.paced = paced
         self.voice = voice
         self.speaker = speaker or Speaker()
         self._inbox: queue.Queue = queue.Queue()
@@ -94,7 +142,7 @@ class Talker:
     def say_samples(
         self, samples: np.ndarray, turn: int, stamp_ns: int, timeout: float = 30.0
     ) -> Utterance:
-        expect = send(self.bus, samples, turn, stamp_ns)
+        expect = (send_paced if self.paced else send)(self.bus, samples, turn, stamp_ns)
         deadline = time.monotonic() + timeout
         while True:
             left = deadline - time.monotonic()
