@@ -77,6 +77,7 @@ class Conversation:
         self.replies: queue.Queue = queue.Queue()
         self.handle = bus.subscribe(m.REPLY, self.replies.put)
         self.turn = 0
+        self._others: dict[int, m.Reply] = {}  # the first reply to a turn not waited for yet
         self.edits = 0
         self._edit_replies: dict[str, m.Reply] = {}
         self._alive: set[str] = set()
@@ -132,7 +133,11 @@ class Conversation:
         return self.turn, stamp
 
     def reply_to(self, turn: int, timeout: float | None = None) -> m.Reply:
-        """The reply to `turn` (in one process it is there already: no waiting)."""
+        """The reply to `turn` (in one process it is there already: no waiting). A reply to
+        another turn that comes meanwhile is kept for that turn's reply_to (a stop's reply and
+        the stopped execute's come in either order)."""
+        if turn in self._others:
+            return self._others.pop(turn)
         timeout = (self.timeout if timeout is None else timeout) if self.live else 0.0
         deadline = time.monotonic() + timeout
         while True:
@@ -145,6 +150,8 @@ class Conversation:
                 continue
             if reply.turn == turn:
                 return reply
+            if reply.turn > 0:
+                self._others.setdefault(reply.turn, reply)
 
     def edit(self, line: str) -> tuple[m.SceneEditResult, m.Reply | None]:
         """Send a chat edit line (/add, /remove, /move) to the sim: its answer, and the

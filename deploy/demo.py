@@ -6,6 +6,11 @@ the `asr` service (or, with --text, typed onto the bus), the robot answers throu
 the moves run in MuJoCo, and the recorder writes `<out>/<dialogue>.mcap`. It prints the
 transcript as it goes and exits 0 only if every reply the paper prints came out word for
 word and every object ended where it was sent (within 1 cm).
+
+--paced (and --record, `make record`): at a person's pace. The voice goes out as a
+microphone's would, each line is said once the robot's last reply has been heard, and the sim
+runs on the wall clock (--realtime); after the paper's three, the `stop` dialogue
+(deploy/dialogues_paced.yaml, not the paper's) says "stop" while the arm moves.
 """
 
 from __future__ import annotations
@@ -50,17 +55,34 @@ def free_endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
+MOVING_AFTER = (1, 3)
+"""A pick's steps (the sim's SimEvent step_done) after which the arm moves: the open (the
+descent next) and the close (the lift next); a while_moving line is said after the first."""
+
+
 class Driver:
     """The user's side of the demo, on its own bus session: a Conversation (typed lines), or
-    a synthesized voice into the asr service whose utterance carries the conversation's turn."""
+    a synthesized voice into the asr service whose utterance carries the conversation's turn.
 
-    def __init__(self, bus: ZenohBus, text: bool, timeout: float = 180.0, voice=None):
+    paced: at a person's pace: the voice goes out as a microphone's would (deploy.talk
+    send_paced), and each line is said only once every reply so far has been heard (its TTS
+    audio has played out)."""
+
+    def __init__(
+        self, bus: ZenohBus, text: bool, timeout: float = 180.0, voice=None, paced: bool = False
+    ):
         from deploy.chat import Conversation
 
         self.text = text
         self.timeout = timeout
+        self.paced = paced
         self.conv = Conversation(bus, live=True, timeout=timeout)
         self.heard: list[m.Utterance] = []
+        self.executing: int | None = None
+        """The turn of the execution a say(until_moving=True) left moving (its reply to come)."""
+        self._moving = threading.Event()
+        self._handles = [bus.subscribe(m.SIM_EVENT, self._on_sim_event)]
+        self._speaker = Playout(bus) if paced else None
         if not text:
             from deploy.talk import Talker
             from deploy.voices import DEMO_VOICE, slower, voice_named
@@ -70,13 +92,17 @@ class Driver:
             # would; "Did you say ...?" (the whisper or fused engine's confirmation band) is
             # answered yes or no.
             voice = voice or voice_named(DEMO_VOICE)
-            self._talkers = [Talker(bus, voice=v) for v in (voice, slower(voice))]
+            self._talkers = [Talker(bus, voice=v, paced=paced) for v in (voice, slower(voice))]
             # what the language service expects after each reply: the next line is said once
             # it is out, so the recogniser hears it in the state the reply left (as a person
             # speaks after hearing the reply), and a recording replays the same
             self._expected: queue.Queue = queue.Queue()
             self._expected_turn = 0
-            self._expect_handle = bus.subscribe(m.EXPECTATION, self._expected.put)
+            self._handles.append(bus.subscribe(m.EXPECTATION, self._expected.put))
+
+    def _on_sim_event(self, e: m.ExecutionEvent) -> None:
+        if e.status == "step_done" and e.step in MOVING_AFTER:
+            self._moving.set()
 
     def _wait_expected(self, turn: int, timeout: float = 30.0) -> None:
         deadline = time.monotonic() + timeout
@@ -92,12 +118,16 @@ class Driver:
             except queue.Empty:
                 continue
 
-    def say(self, line: str, echo=lambda text: None, tries: int = 3) -> m.Reply:
+    def say(
+        self, line: str, echo=lambda text: None, tries: int = 3, until_moving: bool = False
+    ) -> m.Reply | None:
         """The robot's reply to `line`; a line it did not catch, or heard wrong, is said again
-        (slower), up to `tries` times in all, as a person would."""
-        reply = self._say_once(line, 0)
+        (slower), up to `tries` times in all, as a person would. until_moving: the line starts
+        an execution; None once a moving step of it has begun (the next line is said while the
+        arm moves; reply_to(self.executing) is its reply, when the execution ends)."""
+        reply = self._say_once(line, 0, until_moving)
         for _ in range(tries - 1):
-            if self.text:
+            if self.text or reply is None:
                 break
             if reply.text.startswith("Did you say: "):
                 # the recogniser's confirmation band: yes when it heard the line (as a person
@@ -105,17 +135,20 @@ class Driver:
                 echo(f"robot: {reply.text}")
                 right = _content(asked_about(reply.text) or "") == _content(line)
                 echo(f"user:  {'yes' if right else 'no'}")
-                reply = self._say_once("yes" if right else "no", 0)
+                reply = self._say_once("yes" if right else "no", 0, until_moving and right)
                 if right:
                     break
             elif reply.kind != "not_caught":
                 break
             echo(f"robot: {reply.text}")
             echo(f"user:  {line} (again, slower)")
-            reply = self._say_once(line, 1)
+            reply = self._say_once(line, 1, until_moving)
         return reply
 
-    def _say_once(self, line: str, voice: int) -> m.Reply:
+    def _say_once(self, line: str, voice: int, until_moving: bool) -> m.Reply | None:
+        if self._speaker:
+            self._speaker.wait_heard(self.timeout)
+        self._moving.clear()
         if self.text:
             turn, _ = self.conv.send(line)
         else:
@@ -124,10 +157,79 @@ class Driver:
             self.heard.append(
                 self._talkers[voice].say(line, turn=turn, stamp_ns=wall_ns(), timeout=self.timeout)
             )
-        reply = self.conv.reply_to(turn)
-        if not self.text:
+        reply = self._reply(turn, until_moving)
+        if reply is None:
+            self.executing = turn
+        elif not self.text:
             self._wait_expected(reply.turn)
         return reply
+
+    def _reply(self, turn: int, until_moving: bool = False) -> m.Reply | None:
+        """The reply to `turn`; until_moving: None if a moving step begins first."""
+        deadline = time.monotonic() + self.timeout
+        while True:
+            try:
+                reply = self.conv.reply_to(turn, timeout=0.1 if until_moving else self.timeout)
+                break
+            except TimeoutError:
+                if not until_moving or time.monotonic() > deadline:
+                    raise
+                if self._moving.is_set():
+                    return None
+        if self._speaker:
+            self._speaker.expect(reply)
+        return reply
+
+    def reply_to(self, turn: int) -> m.Reply:
+        """The reply to an earlier turn (the execution a say(until_moving=True) left moving)."""
+        reply = self._reply(turn)
+        assert reply is not None
+        return reply
+
+    def wait_heard(self) -> None:
+        """Paced: until every reply so far has been heard."""
+        if self._speaker:
+            self._speaker.wait_heard(self.timeout)
+
+
+class Playout:
+    """When the robot's replies have been heard: each one's TTS audio (TTS_AUDIO, stamped as
+    the reply) played out from when its first chunk came, after the one before."""
+
+    def __init__(self, bus: ZenohBus):
+        self._changed = threading.Condition()
+        self._audio: dict[int, list] = {}  # stamp -> [first arrival (monotonic), seconds, final]
+        self._due: list[m.Reply] = []  # replies not yet heard
+        self._ends = 0.0  # when the audio heard so far has played out (monotonic)
+        self._handle = bus.subscribe(m.TTS_AUDIO, self._on_audio)
+
+    def _on_audio(self, c: m.AudioChunk) -> None:
+        with self._changed:
+            got = self._audio.setdefault(c.header.stamp_ns, [time.monotonic(), 0.0, False])
+            got[1] += len(c.pcm) / 2 / c.rate_hz
+            got[2] = got[2] or c.final
+            self._changed.notify_all()
+
+    def expect(self, reply: m.Reply) -> None:
+        if reply.text.strip():  # the tts says nothing for an empty reply
+            self._due.append(reply)
+
+    def wait_heard(self, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        for reply in self._due:
+            stamp = reply.header.stamp_ns
+            with self._changed:
+                if not self._changed.wait_for(
+                    lambda s=stamp: self._audio.get(s, (0, 0, False))[2],
+                    max(0.0, deadline - time.monotonic()),
+                ):
+                    log.warning("the reply to turn=%d was not spoken; going on", reply.turn)
+                    continue
+                first, seconds, _ = self._audio.pop(stamp)
+            self._ends = max(self._ends, first) + seconds
+        self._due.clear()
+        while (left := self._ends - time.monotonic()) > 0:
+            time.sleep(left)  # the reply's audio is still playing
 
 
 ARTICLES = (*english.ARTICLES, "the")
@@ -149,6 +251,7 @@ def run_dialogue(
     also_up: AbstractSet[str] = frozenset(),
     perceive: bool = False,
     voice=None,
+    paced: bool = False,
 ) -> Outcome:
     outcome = Outcome(d.name)
     sup = Supervisor(
@@ -159,13 +262,15 @@ def run_dialogue(
     runner = threading.Thread(target=sup.run, name=f"stack-{d.name}", daemon=True)
     runner.start()
     try:
-        return _talk_through(d, specs, values, out, text, echo, also_up, perceive, voice, outcome)
+        return _talk_through(
+            d, specs, values, out, text, echo, also_up, perceive, voice, paced, outcome
+        )
     finally:  # a failure, Ctrl-C or SIGTERM anywhere above: the dialogue's stack stops
         sup.stop.set()
         runner.join(60)
 
 
-def _talk_through(d, specs, values, out, text, echo, also_up, perceive, voice, outcome):
+def _talk_through(d, specs, values, out, text, echo, also_up, perceive, voice, paced, outcome):
     bus = ZenohBus("demo", conf=zenoh_config(connect=(values["endpoint"],)))
     spoken: queue.Queue = queue.Queue()  # the stamps of the replies the tts finished saying
     spoken_handle = bus.subscribe(
@@ -175,20 +280,9 @@ def _talk_through(d, specs, values, out, text, echo, also_up, perceive, voice, o
         wait_alive(bus, {s.name for s in specs} | set(also_up), timeout=300)
         if perceive:
             wait_perceived(bus, timeout=90)
-        driver = Driver(bus, text, voice=voice)
-        echo(f"== {d.name}: {d.note}")
-        for turn in d.turns:
-            echo(f"user:  {turn.user}")
-            reply = driver.say(turn.user, echo)
-            if driver.heard:
-                heard = driver.heard[-1]
-                echo(
-                    f"heard: {heard.text!r} (confidence {heard.confidence:.2f})"
-                    if heard.accepted
-                    else f"heard, not sure: {heard.text!r} (confidence {heard.confidence:.2f})"
-                    if heard.text
-                    else "heard: nothing the grammar accepts"
-                )
+        driver = Driver(bus, text, voice=voice, paced=paced)
+
+        def answered(turn: dialogues.Turn, reply: m.Reply) -> None:
             outcome.replies.append(reply)
             echo(
                 f"robot: {reply.text}" + (f" {reply.clarification}" if reply.clarification else "")
@@ -198,7 +292,37 @@ def _talk_through(d, specs, values, out, text, echo, also_up, perceive, voice, o
             problem = dialogues.reply_problem(turn, reply.text)
             if problem:
                 outcome.problems.append(problem)
-        if outcome.replies and outcome.replies[-1].text and "tts" in {s.name for s in specs}:
+
+        echo(f"== {d.name}: {d.note}")
+        moving: dialogues.Turn | None = None  # the turn whose execution is under way
+        for i, turn in enumerate(d.turns):
+            if turn.while_moving and moving is None:
+                outcome.problems.append(f"{turn.user!r} was to be said while the arm moved")
+                break
+            echo(f"user:  {turn.user}")
+            until_moving = i + 1 < len(d.turns) and d.turns[i + 1].while_moving
+            reply = driver.say(turn.user, echo, until_moving=until_moving)
+            if driver.heard:
+                heard = driver.heard[-1]
+                echo(
+                    f"heard: {heard.text!r} (confidence {heard.confidence:.2f})"
+                    if heard.accepted
+                    else f"heard, not sure: {heard.text!r} (confidence {heard.confidence:.2f})"
+                    if heard.text
+                    else "heard: nothing the grammar accepts"
+                )
+            if reply is None:  # the arm moves: the next line is said now
+                echo("(the arm is moving)")
+                moving = turn
+                continue
+            answered(turn, reply)
+            if moving is not None:  # the execution's reply, when it has ended
+                assert driver.executing is not None
+                answered(moving, driver.reply_to(driver.executing))
+                moving = None
+        if paced:
+            driver.wait_heard()  # the dialogue ends when the robot's last reply has been heard
+        elif outcome.replies and outcome.replies[-1].text and "tts" in {s.name for s in specs}:
             # the dialogue ends when the robot has said its last reply: the recording holds
             # the audio a replay makes again
             _wait_spoken(spoken, outcome.replies[-1].header.stamp_ns, timeout=60)
@@ -277,12 +401,15 @@ def run(
     asr_engine: str | None = None,
     robot: str | None = None,
     session: Path = dialogues.FILE,
+    paced: bool = False,
 ) -> int:
     """voice: the user's (deploy.voices.Voice; default deploy.voices.DEMO_VOICE); asr_engine:
     the asr service's recogniser (default the service's own, whisper; `benchtalk demo`
     passes deploy.voices.DEMO_ENGINE); robot: the cell's arm (a robot NAME or file; default
     the IRB 140); session: the dialogues file played (the paper's, or an example's
-    session.yaml, with the scene it names instead of `scene`)."""
+    session.yaml, with the scene it names instead of `scene`); paced: at a person's pace
+    (Driver's paced, the sim on the wall clock: --realtime), and with the paper's dialogues
+    also deploy/dialogues_paced.yaml's (a stop while the arm moves)."""
     out.mkdir(parents=True, exist_ok=True)
     if Path(session) != dialogues.FILE:
         scene = dialogues.scene_of(session)
@@ -299,6 +426,13 @@ def run(
         all_specs = [
             ServiceSpec(s.name, (*s.args, "--engine", asr_engine), s.container_args, s.ports)
             if s.name == "asr"
+            else s
+            for s in all_specs
+        ]
+    if paced:  # an execution takes as long as on the arm, and a line said meanwhile is heard
+        all_specs = [
+            ServiceSpec(s.name, (*s.args, "--realtime"), s.container_args, s.ports)
+            if s.name == "sim"
             else s
             for s in all_specs
         ]
@@ -321,7 +455,7 @@ def run(
     t0 = time.monotonic()
     base_thread.start()
     try:
-        for d in dialogues.load(session):
+        for d in played(session, paced):
             if only and d.name not in only:
                 continue
             outcomes.append(
@@ -335,6 +469,7 @@ def run(
                     also_up={s.name for s in long_lived} - {ROUTER},
                     perceive=perceive,
                     voice=voice,
+                    paced=paced,
                 )
             )
     finally:
@@ -342,6 +477,7 @@ def run(
         base_thread.join(60)
     echo("")
     ok = True
+    paper = {d.name for d in dialogues.load()} if Path(session) == dialogues.FILE else set()
     for o in outcomes:
         if o.problems:
             ok = False
@@ -349,7 +485,7 @@ def run(
             for p in o.problems:
                 echo(f"  {p}")
         else:
-            said = "the paper prints it" if Path(session) == dialogues.FILE else "written"
+            said = "the paper prints it" if o.name in paper else "written"
             echo(f"{o.name}: every reply as {said}, every object where it was sent")
     echo(
         f"output: {out} ({time.monotonic() - t0:.0f} s): "
@@ -357,6 +493,12 @@ def run(
         + ", view.rrd, logs/"
     )
     return 0 if ok and outcomes else 1
+
+
+def played(session: Path, paced: bool) -> list[dialogues.Dialogue]:
+    """The session's dialogues; paced, with the paper's also deploy/dialogues_paced.yaml's."""
+    extra = paced and Path(session) == dialogues.FILE
+    return dialogues.load(session) + (dialogues.load(dialogues.PACED_FILE) if extra else [])
 
 
 def _robot_arg(robot: str | None) -> str:
@@ -377,12 +519,15 @@ def _demo(args) -> int:
     # and the router and viewer are stopped on the way out (their processes are sessions of
     # their own, which no signal to the demo reaches)
     signal.signal(signal.SIGTERM, _terminate)
+    paced = args.paced or bool(args.record)
     if args.only:
-        names = [d.name for d in dialogues.load()]
+        names = [d.name for d in played(dialogues.FILE, paced)]
         unknown = [n for n in args.only.split(",") if n not in names]
         if unknown:
+            slow = [d.name for d in dialogues.load(dialogues.PACED_FILE)]
             print(
-                f"benchtalk demo: unknown dialogue {unknown[0]!r}; there are: {', '.join(names)}",
+                f"benchtalk demo: unknown dialogue {unknown[0]!r}; there are: {', '.join(names)}"
+                + ("" if paced else f" (and with --paced {', '.join(slow)})"),
                 file=sys.stderr,
             )
             return 2
@@ -443,6 +588,7 @@ def _demo(args) -> int:
         asr_engine=engine,
         robot=args.robot,
         session=session,
+        paced=paced,
     )
     if args.record and code == 0:
         # re-recording the committed fixtures is this explicit step, never a test's side effect
@@ -506,6 +652,14 @@ def register(sub) -> None:
         default=None,
         metavar="DIR",
         help="after a successful run, copy the dialogues' recordings into DIR "
-        "(make record: into recordings/)",
+        "(make record: into recordings/); implies --paced",
+    )
+    p.add_argument(
+        "--paced",
+        action="store_true",
+        help="at a person's pace (off by default, so make demo stays quick): the voice goes "
+        "out as a microphone's would, each line is said once the robot's reply has been "
+        "heard, the sim runs on the wall clock; and after the paper's dialogues, 'stop' "
+        "(deploy/dialogues_paced.yaml): stop said while the arm moves",
     )
     p.set_defaults(func=_demo)

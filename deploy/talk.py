@@ -86,7 +86,7 @@ def send_paced(
     step = max(1, rate_hz * chunk_ms // 1000)
     n = len(samples)
     starts = range(0, n, step) if n else range(1)
-    for k, i in enumerate(starts):
+    for i in starts:
         due = stamp_ns + min(i + step, n) * 1_000_000_000 // rate_hz
         wait = (due - clock()) / 1e9
         if wait > 0:
