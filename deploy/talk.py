@@ -111,8 +111,8 @@ class Talker:
     heard = talker.say("pick up a yellow object", turn=1, stamp_ns=1_000_000_000)
     heard.accepted, heard.text               # the Utterance the service published
 
-    paced: the audio goes out as it is said (send_paced, from `stamp_ns`: give wall_ns()),
-    else all at once (send).
+    paced: the audio goes out as it is said (send_paced), from `stamp_ns` or, when that has
+    passed, from the moment it is ready; else all at once (send).
     """
 
     def __init__(
@@ -142,7 +142,12 @@ class Talker:
     def say_samples(
         self, samples: np.ndarray, turn: int, stamp_ns: int, timeout: float = 30.0
     ) -> Utterance:
-        expect = (send_paced if self.paced else send)(self.bus, samples, turn, stamp_ns)
+        if self.paced:
+            # said from now, when it was given earlier (the line took time to synthesize)
+            stamp_ns = max(stamp_ns, wall_ns())
+            expect = send_paced(self.bus, samples, turn, stamp_ns)
+        else:
+            expect = send(self.bus, samples, turn, stamp_ns)
         deadline = time.monotonic() + timeout
         while True:
             left = deadline - time.monotonic()
