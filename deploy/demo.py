@@ -429,10 +429,12 @@ def run(
             else s
             for s in all_specs
         ]
-    if paced:  # an execution takes as long as on the arm, and a line said meanwhile is heard
+    if paced:  # an execution takes as long as on the arm, and a line said meanwhile is heard;
+        # the recording says it was made so
+        more = {"sim": "--realtime", "recorder": "--paced"}
         all_specs = [
-            ServiceSpec(s.name, (*s.args, "--realtime"), s.container_args, s.ports)
-            if s.name == "sim"
+            ServiceSpec(s.name, (*s.args, more[s.name]), s.container_args, s.ports)
+            if s.name in more
             else s
             for s in all_specs
         ]

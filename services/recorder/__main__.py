@@ -24,6 +24,12 @@ def main(argv=None) -> int:
         help="the cell's arm (a robot file): kept in the recording for the replay check",
     )
     parser.add_argument(
+        "--paced",
+        action="store_true",
+        help="say in the metadata that the run was at a person's pace (benchtalk demo "
+        "--paced: the voice at a microphone's pace, the sim on the wall clock)",
+    )
+    parser.add_argument(
         "--images",
         action="store_true",
         help="record the RGB-D camera's frames too (about 2.9 MB each)",
@@ -31,10 +37,12 @@ def main(argv=None) -> int:
     add_bus_args(parser)
     args = parser.parse_args(argv)
     setup_logging(args.log_level)
-    from services.recorder.node import RecorderNode, scene_metadata
+    from services.recorder.node import PACED_METADATA, RecorderNode, scene_metadata
 
     try:
         metadata = scene_metadata(args.scene, args.robot) if args.scene else None
+        if args.paced:
+            metadata = {**(metadata or {}), **PACED_METADATA}
     except OSError as exc:
         print(f"cannot read the scene {args.scene}: {exc.strerror}", file=sys.stderr)
         return 2

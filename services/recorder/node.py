@@ -31,6 +31,14 @@ def scene_metadata(scene: Path, robot: str | None = None) -> dict[str, str]:
     return out
 
 
+PACED_METADATA = {
+    "pace": "a person's: each line said as a microphone sends it (30 ms chunks, each when "
+    "its last sample was due) once the robot's last reply had played out; the sim on the "
+    "wall clock (--realtime)"
+}
+"""In the metadata of a run at a person's pace (recorder --paced: benchtalk demo --paced)."""
+
+
 def recogniser_metadata(msg: Recogniser) -> dict[str, str]:
     """What the asr service recognised with (its Recogniser message), for the recording's
     metadata: `replay --check` decodes the recorded audio with the same engine."""
