@@ -75,7 +75,6 @@ class Driver:
 
         self.text = text
         self.timeout = timeout
-        self.paced = paced
         self.conv = Conversation(bus, live=True, timeout=timeout)
         self.heard: list[m.Utterance] = []
         self.executing: int | None = None
