@@ -135,7 +135,7 @@ class Driver:
                 right = _content(asked_about(reply.text) or "") == _content(line)
                 echo(f"user:  {'yes' if right else 'no'}")
                 reply = self._say_once("yes" if right else "no", 0, until_moving and right)
-                if right:
+                if right or reply is None:
                     break
             elif reply.kind != "not_caught":
                 break
@@ -217,11 +217,12 @@ class Playout:
         deadline = time.monotonic() + timeout
         for reply in self._due:
             stamp = reply.header.stamp_ns
+
+            def spoken(stamp: int = stamp) -> bool:  # its final chunk has come
+                return stamp in self._audio and self._audio[stamp][2]
+
             with self._changed:
-                if not self._changed.wait_for(
-                    lambda s=stamp: self._audio.get(s, (0, 0, False))[2],
-                    max(0.0, deadline - time.monotonic()),
-                ):
+                if not self._changed.wait_for(spoken, max(0.0, deadline - time.monotonic())):
                     log.warning("the reply to turn=%d was not spoken; going on", reply.turn)
                     continue
                 first, seconds, _ = self._audio.pop(stamp)
