@@ -48,20 +48,20 @@ declare any plain word; a recogniser can only hear words its grammar lists."""
 # commands heard by Whisper, 30 by the fusion; the test half is never read there), as the asr's
 # strict bar is: above every wrong reading of the class heard there, in any band.
 # docs/evaluation/consequence.md has the evidence and the test half's figures.
-ACCEPT_BROAD = 0.998
+ACCEPT_BROAD = 0.99
 """A broad reading (a group, every object, clear) is taken without a question from here: the
-wrong broad readings of the tuning half reached 0.9965 (the fusion: "clear the center on the
-workbench", accepted by the asr), 0.9676, 0.9552 and 0.9397 (Whisper: "pick up every object in
-front of you" for "pick up a green object in front of you")."""
-ACCEPT_FINAL = 0.995
+wrong broad readings of the tuning half, heard in the dialogue's context as the asr service
+runs (`python -m tests.bench.bench_consequence --tune`), reached 0.9877, 0.974, 0.9644 and
+0.9356."""
+ACCEPT_FINAL = 0.99
 """execute, cancel, continue: the asr's strict bar (services/asr/tuned.json strict_accept,
 chosen on the tuning half for "execute"); the tuning half says none of these three, so there is
 nothing to tune it on here."""
-COMPETITOR_MARGIN = 0.75
+COMPETITOR_MARGIN = 1.0
 """A competitor with one property or number word more, scored within this of the best
 sentence (Whisper's n-best: log probability a token under the length prior), is asked about.
-The one wrong best sentence of the tuning half with such a competitor led it by 0.669 ("pick
-up the one" over "pick up the first one")."""
+The one wrong best sentence of the tuning half with such a competitor (heard in the dialogue's
+context) led it by 0.784."""
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Confirm by consequence (issue 41, services/language/consequence.py) on the test voices of
 deploy/voices.split(): each command the test voices said, as Whisper and the fusion heard it
-(bench_asr_engines' decodes, by the audio alone: the context's weights are 0), given to the
+(bench_asr_engines' decodes, in the dialogue's context as the asr service runs: HEARD_IN), given to the
 language core as the asr service sends it (text, confidence, accepted, the n-best), once with
 the language's costs (services/language/config.py) and once without them (the recogniser's bar
 alone, as before issue 41).
@@ -59,13 +59,23 @@ def _language(config):
     return build_core(config)
 
 
+HEARD_IN = "dialogue"
+"""The condition a command is heard in (tests/bench/asr_material.CONDITIONS): the dialogue's
+context, as the service runs (its weights in services/asr/tuned.json); a record searched
+without it (none of its conditions): by the audio alone."""
+
+
+def decoded(r):
+    return (r.whisper.get(HEARD_IN) or r.whisper["none"]).decoded
+
+
 def heard(r, engine: str, config):
-    """What the asr service sends for a record (an Utterance), by the audio alone."""
+    """What the asr service sends for a record (an Utterance), heard in HEARD_IN."""
     from services.asr.core import judge
     from services.asr.engines import Decoded
     from shared.messages import Alternative, Header, Utterance
 
-    wh = r.whisper["none"].decoded
+    wh = decoded(r)
     if engine == "whisper":
         v, text = judge(wh, config, "whisper"), wh.text
     else:
@@ -220,7 +230,7 @@ def tuning_records(cache: str | None):
         records, encoded, wh = encode_all(tuning, config, ps_rooms=_ps_rooms())
         if cache:
             Path(cache).write_bytes(pickle.dumps((records, encoded)))
-    search_all(wh, records, config, conditions=("none",), encoded=encoded)
+    search_all(wh, records, config, conditions=("none", HEARD_IN), encoded=encoded)
     return records
 
 
@@ -243,7 +253,7 @@ def evidence(records, asr_config=None):
     of = meaning()
     out = []
     for r, _engine, u in heard_commands(records, asr_config):
-        text = u.text or r.whisper["none"].decoded.text
+        text = u.text or decoded(r).text
         c = core.consequence_of(text)
         right = of(text) is not None and of(text) == of(r.said)
         u = msgspec.structs.replace(u, text=text)
