@@ -286,7 +286,9 @@ def test_a_wrist_flipped_solution_gets_its_own_configuration(arm):
 def recorded_programs(path: Path):
     """Each execute of a recording: (the recorded module, start joints, [(id, Plan)]) made from
     what it recorded: the execute's moves (kinds, joints, speeds) and the trajectories the
-    motion service sent for them (samples, times, gripper, opening)."""
+    motion service sent for them (samples, times, gripper, opening). An execute that was
+    halted is checked as far as it ran (its trajectories are the first of its moves) and
+    left out: what it did not send cannot be rebuilt."""
     records = list(read_recording(path))
     results = [
         r.msg
@@ -310,6 +312,15 @@ def recorded_programs(path: Path):
             for r in records[i:end]
             if r.key == msgs.TRAJECTORY.key and isinstance(r.msg, msgs.JointTrajectory)
         ]
+        halted = any(
+            isinstance(r.msg, msgs.ExecutionEvent) and r.msg.status == "halted"
+            for r in records[i:end]
+        )
+        if halted:  # stopped (recordings/stop.mcap): the moves after the halt were never sent
+            assert 0 < len(trajs) < len(execute.moves), path.name
+            for mv, t in zip(execute.moves, trajs):
+                assert mv.label == t.label and t.positions[-1] == pytest.approx(mv.joints)
+            continue
         assert len(trajs) == len(execute.moves), path.name
         commands: dict[str, list[Step]] = {}
         for mv, t in zip(execute.moves, trajs):
@@ -336,7 +347,7 @@ def recorded_programs(path: Path):
 @pytest.mark.parametrize("path", RECORDINGS, ids=lambda p: p.name)
 def test_every_recorded_plan_reads_back_from_its_module(path, arm):
     programs = recorded_programs(path)
-    assert programs, path.name
+    assert programs or path.stem == "stop", path.name  # stop.mcap's one execute was halted
     for recorded, start, commands in programs:
         text = rapid.module(recorded.name, commands, start, arm)
         assert check_module(text, commands, start, arm) == [], recorded.name
