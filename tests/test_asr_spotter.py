@@ -182,3 +182,21 @@ def test_a_new_utterance_after_a_spotted_one_is_not_refused_as_incomplete(speake
     for chunk in nxt:
         out += core.on_chunk(chunk)
     assert [h.turn for h in out] == [2] and out[0].reason != "incomplete"
+
+
+def test_an_utterance_begun_at_rest_is_searched_from_when_motion_starts(speaker):
+    """At rest (stop_spotter moving) the spotter searches nothing; motion starting in the
+    middle of an utterance starts the search there, and a stop said after it is heard."""
+    core = core_with_spotter()
+    bus = MemoryBus("test")
+    quiet = np.zeros(RATE_HZ // 2, np.int16)  # half a second before the arm starts
+    audio = np.concatenate([quiet, speaker.render("stop", tuning_voice(), 2)])
+    chunks = audio_chunks(bus, audio, 5, 0, chunk_ms=30)
+    starts = len(quiet) // (RATE_HZ * 30 // 1000)
+    out = []
+    for k, chunk in enumerate(chunks):
+        if k == starts:
+            core.on_motion(True)
+        out += [(k, h) for h in core.on_chunk(chunk)]
+    assert out[0][1].reason == "spotted" and out[0][1].text == "stop", out
+    assert starts <= out[0][0] < len(chunks) - 1

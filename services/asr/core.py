@@ -16,13 +16,14 @@ Rules it keeps:
 - Deterministic: the stamp is the final chunk's stamp; the engine decodes the whole
   utterance at once, so the result depends on the audio and the expectation in force alone
   (not on how the audio was chunked, nor on earlier utterances).
-- "stop" at once (issue 39): with a spotter (spotter.py), each chunk is searched for "stop"
-  and "halt" as it comes; when one is heard while motion executes (config.stop_spotter
-  "moving"; "always": in any state), a Heard of that word comes at once, stamped with the
+- "stop" at once (issue 39): with a spotter (spotter.py), each chunk that comes while motion
+  executes (config.stop_spotter "moving"; "always": in any state) is searched for "stop" and
+  "halt" as it comes (an utterance begun at rest is searched from the chunk motion started
+  in); when one is heard, a Heard of that word comes at once, stamped with the
   chunk it ended in (reason "spotted"), and the utterance still goes on to its decode at its
   end: that second Heard of the same turn carries `spotted` (the word), so the language can
-  tell a stop said from a sentence the spotter fired on (it fires on most speech). Heard
-  while nothing moves, the spotter's word is dropped and the utterance is decoded as any other.
+  tell a stop said from a sentence the spotter fired on (it fires on most speech). While
+  nothing moves an utterance is decoded as any other.
 """
 
 from __future__ import annotations
@@ -344,11 +345,10 @@ class AsrCore:
         mode = self.config.stop_spotter
         if self.spotter is None or mode == "off" or chunk.rate_hz != RATE_HZ or self._spotted:
             return None
+        if mode == "moving" and not self.moving:
+            return None  # its word would be left to the decode: not searched (nor its CPU spent)
         spotted = self.spotter.feed(samples)
         if spotted is None:
-            return None
-        if mode == "moving" and not self.moving:
-            log.info("stop spotted turn=%d while nothing moves; left to the decode", self._id)
             return None
         self._spotted = spotted.word
         assert self._id is not None  # on_chunk began the utterance
