@@ -33,6 +33,11 @@ def main(argv=None) -> int:
     parser.add_argument("--timeout", type=float, default=180.0)
     parser.add_argument("--settle", type=float, default=2.0)
     parser.add_argument("--camera", action="store_true", help="wait for /camera's publisher too")
+    parser.add_argument(
+        "--robot",
+        action="store_true",
+        help="a ROS 2 robot drives: wait until its controller subscription is in the graph too",
+    )
     args = parser.parse_args(argv)
     localhost_only()
     import rclpy
@@ -119,6 +124,8 @@ def main(argv=None) -> int:
         or node.count_publishers(ros.REPLY_TOPIC) == 0
         or node.count_publishers(ros.JOINT_STATES_TOPIC) == 0
         or (args.camera and node.count_publishers(colour_t) == 0)
+        # this client listens on the controller topic too: the robot's is the second
+        or (args.robot and node.count_subscribers(ros.CONTROLLER_TOPIC) < 2)
     ):
         if time.monotonic() > deadline:
             say({"error": "no bridge (utterances, replies) or no robot (joint states) came"})

@@ -168,7 +168,7 @@ def test_dialogue_two_from_a_ros2_node_runs_on_the_sim_as_ros2_robot(netns, tmp_
     out = tmp_path / "stack"
     _stack(netns, out, "ros2_robot", "--ros2-sim-robot")
     try:
-        events = _talk(netns, [t.user for t in d.turns])
+        events = _talk(netns, [t.user for t in d.turns], "--robot")
     finally:
         _down(netns, out)
     replies = [e for e in events if "reply" in e]
@@ -210,7 +210,7 @@ def test_a_driver_that_stops_mid_step_fails_the_step_with_a_reply_naming_it(netn
         stderr=open(tmp_path / "robot.log", "w"),
     )
     try:
-        events = _talk(netns, [t.user for t in d.turns])
+        events = _talk(netns, [t.user for t in d.turns], "--robot")
     finally:
         robot.terminate()
         robot.wait(30)
