@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -63,6 +64,10 @@ if TYPE_CHECKING:  # Pinocchio is imported only by a bridge that drives the robo
     from shared.robot.model import ArmModel
 
 log = logging.getLogger(__name__)
+
+CONTROLLER_WAIT_S = 10.0
+"""Driving: how long a step waits for a controller to be matched on the controller topic
+before it is sent anyway (and fails: its joint states do not change)."""
 
 
 @dataclass(frozen=True)
@@ -121,6 +126,8 @@ class BridgeNode:
         self._handles: list = []
         self._stop = threading.Event()
         self._ticker: threading.Thread | None = None
+        self._held: deque[tuple[JointTrajectory, float]] = deque()
+        """Driving: trajectories waiting for a controller to be matched (_release_held)."""
 
         from sensor_msgs.msg import JointState as RosJS
         from std_msgs.msg import Float64MultiArray, String
@@ -306,6 +313,12 @@ class BridgeNode:
             traj.gripper,
         )
         if self.driver is not None:
+            if traj.positions and self.pub_traj.get_subscription_count() == 0:
+                # no controller matched yet (DDS discovery is under way): a trajectory sent
+                # now would be lost; held until one is, at most CONTROLLER_WAIT_S
+                log.warning("no controller on %s yet; the step waits", self.cfg.controller_topic)
+                self._held.append((traj, time.monotonic()))
+                return
             self._act(self.driver.on_trajectory(traj, time.monotonic_ns()))
             return
         # the sim runs it: mirrored on ROS 2 (the trajectory, then its gripper command)
@@ -319,7 +332,22 @@ class BridgeNode:
 
     def _tick_loop(self, driver: core.Driver) -> None:
         while not self._stop.wait(0.05):
+            self._soon(self._release_held)
             self._soon(lambda: self._act(driver.on_tick(time.monotonic_ns())))
+
+    def _release_held(self) -> None:
+        """The held trajectories, in order, once a controller is matched (or after
+        CONTROLLER_WAIT_S: the driver then fails the step, its joint states unchanged)."""
+        assert self.driver is not None  # held only when driving
+        while self._held:
+            traj, since = self._held[0]
+            waited = time.monotonic() - since
+            if self.pub_traj.get_subscription_count() == 0 and waited < CONTROLLER_WAIT_S:
+                return
+            if waited >= CONTROLLER_WAIT_S:
+                log.warning("no controller on %s after %.0f s", self.cfg.controller_topic, waited)
+            self._held.popleft()
+            self._act(self.driver.on_trajectory(traj, time.monotonic_ns()))
 
     def _act(self, actions) -> None:
         for kind, value in actions:
