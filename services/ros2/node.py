@@ -332,13 +332,16 @@ class BridgeNode:
 
     def _tick_loop(self, driver: core.Driver) -> None:
         while not self._stop.wait(0.05):
-            self._soon(self._release_held)
-            self._soon(lambda: self._act(driver.on_tick(time.monotonic_ns())))
+            self._soon(self._tick, driver)
 
-    def _release_held(self) -> None:
+    def _tick(self, driver: core.Driver) -> None:
+        if self._held:
+            self._release_held(driver)
+        self._act(driver.on_tick(time.monotonic_ns()))
+
+    def _release_held(self, driver: core.Driver) -> None:
         """The held trajectories, in order, once a controller is matched (or after
         CONTROLLER_WAIT_S: the driver then fails the step, its joint states unchanged)."""
-        assert self.driver is not None  # held only when driving
         while self._held:
             traj, since = self._held[0]
             waited = time.monotonic() - since
@@ -347,7 +350,7 @@ class BridgeNode:
             if waited >= CONTROLLER_WAIT_S:
                 log.warning("no controller on %s after %.0f s", self.cfg.controller_topic, waited)
             self._held.popleft()
-            self._act(self.driver.on_trajectory(traj, time.monotonic_ns()))
+            self._act(driver.on_trajectory(traj, time.monotonic_ns()))
 
     def _act(self, actions) -> None:
         for kind, value in actions:
