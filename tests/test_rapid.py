@@ -49,6 +49,24 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
     return math.acos(max(-1.0, min(1.0, c)))
 
 
+JOINT_TOL = 1e-5
+"""Radians: how close the joints a controller finds for a target as written must be to the
+plan's (the pose's seven decimals move the solution by about 1e-6 rad). An axis this close to
+the edge of a quadrant is in either one: a part at rest lies square (its yaw exactly the
+scene's), so axis 6 of its top grasp is 0 to 1e-16 rad, and the solution of the written pose
+lands on either side of the edge (-9e-7 rad in dialogue 3's recording)."""
+
+
+def _in_conf(arm: Arm, q: np.ndarray, conf: tuple[int, ...]) -> bool:
+    """Whether joints q are in configuration conf, the quadrants' edges within JOINT_TOL."""
+    if rapid.confdata_of(arm, q)[3] != conf[3]:
+        return False
+    return all(
+        cf in (rapid.quadrant(q[j] - JOINT_TOL), rapid.quadrant(q[j] + JOINT_TOL))
+        for cf, j in zip(conf[:3], (0, 3, 5))
+    )
+
+
 def controller_solutions(
     arm: Arm, p: np.ndarray, r: np.ndarray, conf: tuple[int, ...]
 ) -> list[np.ndarray]:
@@ -69,7 +87,7 @@ def controller_solutions(
             for q4 in turns[3]:
                 for q6 in turns[5]:
                     cand = np.array([q1, q[1], q[2], q4, q[4], q6])
-                    if arm.within_limits(cand) and rapid.confdata_of(arm, cand) == tuple(conf):
+                    if arm.within_limits(cand) and _in_conf(arm, cand, tuple(conf)):
                         out.append(cand)
     return out
 
@@ -142,7 +160,7 @@ def check_module(text: str, commands, start, arm: Arm) -> list[str]:
             cell_p = arm.base[:3, :3] @ p + arm.base[:3, 3]
             cell_r = arm.base[:3, :3] @ r
             found = controller_solutions(arm, cell_p, cell_r, confdata)
-            if len(found) != 1 or np.abs(found[0] - np.array(mv.joints)).max() > 1e-5:
+            if len(found) != 1 or np.abs(found[0] - np.array(mv.joints)).max() > JOINT_TOL:
                 problems.append(
                     f"{where}: confdata {confdata} picks {len(found)} solutions, not the plan's"
                 )

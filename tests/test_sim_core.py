@@ -15,7 +15,15 @@ from services.sim.core import SimCore
 from services.sim.script import ArmIK, pick_and_place, place_pose, top_grasp
 from shared import robot
 from shared.bus import Stamper
-from shared.messages import JOINTS, SCENE, SIM_EVENT, Header, JointTrajectory, encode
+from shared.messages import (
+    JOINTS,
+    SCENE,
+    SIM_EVENT,
+    Header,
+    JointTrajectory,
+    SceneEdit,
+    encode,
+)
 from shared.scene import PAPER_SCENE, load_scene
 
 SCENE_FILE = load_scene(PAPER_SCENE)
@@ -125,6 +133,50 @@ def test_the_same_inputs_give_the_same_poses_bit_for_bit():
     assert results[0][0] == results[1][0]
     assert results[0][1] == results[1][1]
     assert results[0][2] == results[1][2]
+
+
+def test_parts_at_rest_sleep_and_the_arm_wakes_the_one_it_pushes():
+    """The cell's MJCF enables MuJoCo's sleeping (services/sim/cell.py): a part at rest is not
+    simulated until something touches it. The arm, fingers closed, sweeps through G24: G24
+    wakes, is pushed along, and sleeps again once still; every other part stays where it was,
+    bit for bit. A part moved by a scene edit wakes and falls."""
+    from services.sim.edits import apply_edit
+
+    core = new_core()
+    parts = [o.id for o in SCENE_FILE.objects if o.type == "manufacturing"]
+
+    def awake(oid: str) -> bool:
+        return bool(core.data.body_awake[core._body[oid]])
+
+    assert not any(awake(p) for p in parts)  # settled at start-up: all asleep
+    ik, q, qs = ArmIK(), robot.HOME, []
+    for p in [(0.7, 0.08, 0.10), (0.7, 0.08, 0.025), (0.7, -0.04, 0.025), (0.7, -0.04, 0.10)]:
+        q = ik.solve(top_grasp(p, math.pi / 2), q)  # fingers along y: one leads the sweep
+        qs.append(tuple(q))
+    before = {p: core.object_pose(p)[0] for p in parts}
+    moves = [traj(step=k, times=(1.0,), positions=(qk,)) for k, qk in enumerate(qs)]
+    moves[0] = msgspec.structs.replace(moves[0], gripper="close")
+    _, events = run(core, moves[:3])
+    assert [e.status for e in events] == ["step_done"] * 3, [e.detail for e in events]
+    assert awake("G24")
+    pushed = core.object_pose("G24")[0] - before["G24"]
+    assert pushed[1] < -0.03 and abs(pushed[0]) < 0.02  # along the sweep, 3 cm at least
+    _, events = run(core, moves[3:])  # up and away: G24 comes to rest
+    assert events[-1].status == "step_done" and not awake("G24")
+    for p in parts:
+        if p != "G24":
+            assert np.array_equal(core.object_pose(p)[0], before[p]), p
+            assert not awake(p), p
+
+    z = float(before["Y28"][2])
+    for k, y in ((4, 0.08), (5, -0.08)):  # the first edit recompiles the model (all awake)
+        assert k == 4 or not awake("Y28")  # the second finds it asleep
+        up = (0.30, y, z + 0.008)  # put down 8 mm above the bench (edits allow 1 cm)
+        head = Header(stamp_ns=T0, seq=k, source="test")
+        result, _ = apply_edit(core, SceneEdit(header=head, action="move", id="Y28", position=up))
+        assert result.ok, result.reason
+        run(core, [traj(step=k, times=(0.5,), positions=(robot.HOME,))])
+        assert core.object_pose("Y28")[0][2] == pytest.approx(z, abs=0.001)  # it fell
 
 
 def test_stamps_are_the_trajectory_stamp_plus_simulated_time():

@@ -458,7 +458,9 @@ def build_cell(
     xml = f"""<mujoco model={quoteattr("cell " + scene.name)}>
   <include file="{arm.file}"/>
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{timestep:.6g}" integrator="implicitfast" cone="elliptic" impratio="10"/>
+  <option timestep="{timestep:.6g}" integrator="implicitfast" cone="elliptic" impratio="10">
+    <flag sleep="enable"/>
+  </option>
   <size memory="32M"/>
   <visual>
     <global offwidth="1920" offheight="1440" azimuth="-140" elevation="-30"/>

@@ -32,6 +32,13 @@ Rules kept:
   to half of it; fully open when none is given), no wider, and a finger that meets something
   on its way pushes it (40 N at most, the actuator's force limit): nothing is made to pass
   through. A close squeezes (target 0) until the fingers stop on the object.
+- Parts at rest sleep (MuJoCo's sleeping, enabled in the cell's MJCF): a part still for 10
+  steps is not simulated, and costs no contacts, until something awake touches it (the arm,
+  a falling part) or an edit moves it; a pushed part wakes, moves, and sleeps again once
+  still. A step of the paper's cell costs a third of what it did with every part awake, and
+  parts no one touches stay where they are, bit for bit. MuJoCo's integration state does not
+  hold who sleeps: a restored checkpoint starts with every part awake (they sleep again 10
+  steps on).
 - Grasping is by friction: the fingers squeeze with a force-limited position actuator and
   the object is held by contact friction alone (elliptic cones, impratio 10, stiff finger
   contacts with torsional friction). No weld: friction held every object of the paper's cell
