@@ -35,8 +35,9 @@ Rules kept:
 - Parts at rest sleep (MuJoCo's sleeping, enabled in the cell's MJCF): a part still for 10
   steps is not simulated, and costs no contacts, until something awake touches it (the arm,
   a falling part) or an edit moves it; a pushed part wakes, moves, and sleeps again once
-  still. A step of the paper's cell costs a third of what it did with every part awake, and
-  parts no one touches stay where they are, bit for bit. MuJoCo's integration state does not
+  still. With its parts asleep a step of the paper's cell costs about a ninth of one with all
+  of them awake (tests/bench/bench_sim.py), a step of a replayed session's moves about a
+  quarter; parts no one touches stay where they are, bit for bit. MuJoCo's integration state does not
   hold who sleeps: a restored checkpoint starts with every part awake (they sleep again 10
   steps on).
 - Grasping is by friction: the fingers squeeze with a force-limited position actuator and
