@@ -4,7 +4,7 @@ phantoms, centre errors, colour and shape right); with --json, the objects in th
 contract's fields. It lives above the services because it runs the sim's renderer and the
 perception core in one process, with no bus.
 
-`benchtalk perceive --suite` runs the measured set of the README: the paper's scene, 20 seeded
+`benchtalk perceive --suite` runs the measured set of docs/evaluation/perception.md: the paper's scene, 20 seeded
 random scenes and 5 dense trays (seeds 100.. kept apart from the seeds the parameters were
 tried on, 0..9).
 """
@@ -23,7 +23,7 @@ import numpy as np
 TUNE_SEEDS = range(0, 10)
 """Seeds the perception parameters were tried on (random scenes and trays)."""
 REPORT_SEEDS = range(100, 120)
-"""Seeds the README's figures come from."""
+"""Seeds docs/evaluation/perception.md's figures come from."""
 
 
 def register(sub) -> None:
@@ -46,7 +46,7 @@ def register(sub) -> None:
         "--suite",
         choices=("report", "tune"),
         default=None,
-        help="measure on the README's set (report: seeds 100..; tune: seeds 0..9)",
+        help="measure on the documented set (report: seeds 100..; tune: seeds 0..9)",
     )
     p.add_argument(
         "--png", type=Path, default=None, metavar="OUT.png", help="also write the colour image here"

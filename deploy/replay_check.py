@@ -6,7 +6,7 @@ and the scene kept in its metadata) through fresh service nodes, and compare eve
 with the recording, topic by topic, field by field. A mismatch names the topic, the message
 index and the field, and says by how much.
 
-What a replay promises (the README's "Record and replay" explains why):
+What a replay promises (docs/replay.md explains why):
 - Everything that is not a float is exact: ids, text, counts, order, booleans, audio bytes,
   stamps and sequence numbers.
 - A float agrees within the tolerance of its quantity (TOLERANCES): floats come out of

@@ -1,7 +1,7 @@
 """The asr service's settings, loaded once (defaults, then an optional YAML file, then
 command-line flags) and checked at start: every problem is named, none is guessed around.
 
-Rejection thresholds (measured by tests/bench/bench_asr.py; see the README table):
+Rejection thresholds (measured by tests/bench/bench_asr.py; docs/evaluation/speech.md has the figures):
 - min_score: pocketsphinx. The utterance score (core.utterance_score: the mean of the weakest
   word's and the average word's log acoustic likelihood per frame, relative to the best
   senone, nats) must reach this. Measured on synthesized speech: commands the recogniser got

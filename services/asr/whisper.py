@@ -32,7 +32,7 @@ How one utterance is decoded:
 
 Speed: the decoder runs step by step with a key/value cache (decoder.py; CTranslate2's Whisper
 API has none and re-decoded every live prefix at every step): a step costs one token per live
-hypothesis (README: Speech, for the measured times).
+hypothesis (docs/evaluation/speech.md has the decode times).
 
 Determinism: features, batch order and the beam's ties depend on the audio alone; encoder and
 decoder run with fixed threads on the CPU, so the same audio gives the same sentence and scores.
@@ -179,7 +179,7 @@ class WhisperModel:
     """The loaded weights, tokenizer and mel filters (a start-up resource): the encoder
     in CTranslate2 (threads: its intra-op threads), the decoder step by step in numpy
     (decoder.py; decoder_threads: its BLAS threads, 1 by default: on a quiet machine 2 were a
-    quarter faster, on a busy one 1 was three times faster; README, Speech)."""
+    quarter faster, on a busy one 1 was three times faster, when the decoder was written)."""
 
     def __init__(self, path: str | Path | None = None, threads: int = 2, decoder_threads: int = 1):
         import ctranslate2
