@@ -64,6 +64,7 @@ from shared.cli import (
 )
 from shared.messages import DEFAULT_CELL, check_cell
 from shared.robot.spec import DEFAULT_ROBOT
+from shared.ros2_node import DISCOVERY
 from shared.scene import PAPER_SCENE
 
 log = logging.getLogger(__name__)
@@ -167,8 +168,6 @@ def load_stack(path: Path = STACK_FILE, perceive: bool = False) -> list[ServiceS
 
 ROS2_PYTHON = ROOT / ".venv-ros2" / "bin" / "python"
 """The ROS 2 bridge's environment (deploy/setup.sh: every extra plus ros2)."""
-ROS2_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-"""Every process the stack starts: DDS discovers on this machine only."""
 ROS2_BRIDGE = "ros2"
 ROS2_SIM_ROBOT = "ros2_robot"
 OFF_THE_BUS = (ROUTER, ROS2_SIM_ROBOT)
@@ -304,7 +303,7 @@ class Supervisor:
         if self.values.get("credentials"):
             env[ACCESS_ENV] = self.values["credentials"]
         env["PYTHONUNBUFFERED"] = "1"
-        env.update(ROS2_ENV)
+        env.update(DISCOVERY)  # every process it starts: DDS discovers on this machine only
         self.env = env
         for spec in self.specs:
             child = Child(spec, spec.argv(self.values), self.log_dir / f"{spec.name}.log")
