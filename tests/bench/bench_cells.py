@@ -10,8 +10,6 @@ speed swung by 2x within a run, while the turn against the same turn held within
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import threading
 
 from deploy.chat import Conversation
@@ -19,8 +17,8 @@ from shared import messages as m
 from shared.bus import CELL_ENV, ZenohBus, zenoh_config
 from shared.scene import PAPER_SCENE
 from tests.bench.bus_peer import RAW_ECHO
-from tests.bench.common import Figure, interleave, p99, ratio_figure, stop
-from tests.conftest import ROOT, Router, service_env, wait_alive
+from tests.bench.common import Figure, interleave, p99, ratio_figure, start_module, stop
+from tests.conftest import Router, wait_alive
 
 SERVICES = ("language", "spatial", "reasoning", "motion")
 CELLS = ("a", "b")
@@ -72,38 +70,16 @@ def run() -> list[Figure]:
             for name in SERVICES:
                 extra = ("--no-sim",) if name == "motion" else ()
                 procs.append(
-                    subprocess.Popen(
-                        [
-                            sys.executable,
-                            "-m",
-                            f"services.{name}",
-                            "--connect",
-                            router.endpoint,
-                            "--scene",
-                            str(PAPER_SCENE),
-                            "--log-level",
-                            "WARNING",
-                            *extra,
-                        ],
-                        cwd=ROOT,
-                        env=service_env(router.endpoint, **{CELL_ENV: cell}),
+                    start_module(
+                        f"services.{name}",
+                        router.endpoint,
+                        "--scene",
+                        str(PAPER_SCENE),
+                        *extra,
+                        env={CELL_ENV: cell},
                     )
                 )
-        procs.append(
-            subprocess.Popen(
-                [
-                    sys.executable,
-                    "-m",
-                    "tests.bench.bus_peer",
-                    "--connect",
-                    router.endpoint,
-                    "--log-level",
-                    "WARNING",
-                ],
-                cwd=ROOT,
-                env=service_env(router.endpoint),
-            )
-        )
+        procs.append(start_module("tests.bench.bus_peer", router.endpoint))
         for cell in CELLS:
             buses.append(
                 ZenohBus(f"bench-{cell}", conf=zenoh_config(connect=(router.endpoint,)), cell=cell)

@@ -19,8 +19,6 @@ before to set one from; p50 and p99 are given as information.
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
@@ -35,8 +33,8 @@ from shared.scene import PAPER_SCENE, dump_scene, load_scene, random_scene
 from shared.scene_edits import parse_edit_line
 from shared.terms import Term, render
 from tests.bench.bus_peer import RAW_ECHO
-from tests.bench.common import Figure, Timings, interleave, ratio_figure, stop
-from tests.conftest import ROOT, Router, service_env, wait_alive
+from tests.bench.common import Figure, Timings, interleave, ratio_figure, start_module, stop
+from tests.conftest import Router, wait_alive
 
 SERVICES = ("sim", "reasoning")
 
@@ -54,38 +52,10 @@ def edits(
 ) -> tuple[Timings, int]:
     router = Router().start()
     procs = [
-        subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                f"services.{name}",
-                "--connect",
-                router.endpoint,
-                "--scene",
-                str(scene_path),
-                "--log-level",
-                "WARNING",
-            ],
-            cwd=ROOT,
-            env=service_env(router.endpoint),
-        )
+        start_module(f"services.{name}", router.endpoint, "--scene", str(scene_path))
         for name in SERVICES
     ]
-    procs.append(
-        subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "tests.bench.bus_peer",
-                "--connect",
-                router.endpoint,
-                "--log-level",
-                "WARNING",
-            ],
-            cwd=ROOT,
-            env=service_env(router.endpoint),
-        )
-    )
+    procs.append(start_module("tests.bench.bus_peer", router.endpoint))
     bus = ZenohBus("bench", conf=zenoh_config(connect=(router.endpoint,)))
     try:
         wait_alive(bus, {*SERVICES, "peer"}, timeout=120)

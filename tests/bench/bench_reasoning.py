@@ -8,8 +8,6 @@ for every pair) on the same description, at the paper's 18 objects and at 1,000.
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
@@ -28,9 +26,9 @@ from shared.bus import ZenohBus, zenoh_config
 from shared.scene import PAPER_SCENE, Scene, dump_scene, load_scene, random_scene
 from shared.terms import Term, Var
 from tests.bench.bus_peer import RAW_ECHO
-from tests.bench.common import Figure, Timings, interleave, ratio_figure, stop
+from tests.bench.common import Figure, Timings, interleave, ratio_figure, start_module, stop
 from tests.bench.paper_design import PaperDesign
-from tests.conftest import ROOT, Router, service_env, wait_alive
+from tests.conftest import Router, wait_alive
 
 SERVICES = ("language", "spatial", "reasoning", "motion")
 PAPER_LINES = ["pick up a yellow object", "it is behind a red cylindrical object"]
@@ -107,38 +105,9 @@ def turns(scene: Path, lines: list[str], kb: KnowledgeBase, rounds: int, per_rou
     for name in SERVICES:
         extra = ("--no-sim",) if name == "motion" else ()
         procs.append(
-            subprocess.Popen(
-                [
-                    sys.executable,
-                    "-m",
-                    f"services.{name}",
-                    "--connect",
-                    router.endpoint,
-                    "--scene",
-                    str(scene),
-                    "--log-level",
-                    "WARNING",
-                    *extra,
-                ],
-                cwd=ROOT,
-                env=service_env(router.endpoint),
-            )
+            start_module(f"services.{name}", router.endpoint, "--scene", str(scene), *extra)
         )
-    procs.append(
-        subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "tests.bench.bus_peer",
-                "--connect",
-                router.endpoint,
-                "--log-level",
-                "WARNING",
-            ],
-            cwd=ROOT,
-            env=service_env(router.endpoint),
-        )
-    )
+    procs.append(start_module("tests.bench.bus_peer", router.endpoint))
     bus = ZenohBus("bench", conf=zenoh_config(connect=(router.endpoint,)))
     try:
         wait_alive(bus, {*SERVICES, "peer"}, timeout=120)

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-import sys
 import time
 
 from deploy.chat import Conversation
@@ -38,8 +37,8 @@ from deploy.talk import CHUNK_MS
 from shared import messages as m
 from shared.bus import ZenohBus, wall_ns, zenoh_config
 from shared.scene import PAPER_SCENE
-from tests.bench.common import Figure, Timings, median, quantile, stop
-from tests.conftest import ROOT, Router, free_port, service_env, wait_alive
+from tests.bench.common import Figure, Timings, median, quantile, start_module, stop
+from tests.conftest import Router, free_port, wait_alive
 
 SERVICES = ("sim", "spatial", "language", "reasoning", "motion", "asr")
 LINE = "pick up a yellow object"
@@ -149,40 +148,14 @@ def measure(rounds: int = 8, per_round: int = 5, spoken: int = 12) -> tuple[Timi
     port = free_port()
     args: dict[str, tuple[str, ...]] = {}
     procs = [
-        subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                f"services.{name}",
-                "--connect",
-                router.endpoint,
-                "--scene",
-                str(PAPER_SCENE),
-                *args.get(name, ()),
-                "--log-level",
-                "WARNING",
-            ],
-            cwd=ROOT,
-            env=service_env(router.endpoint),
+        start_module(
+            f"services.{name}", router.endpoint, "--scene", str(PAPER_SCENE), *args.get(name, ())
         )
         for name in SERVICES
     ]
     procs.append(
-        subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "services.station",
-                "--connect",
-                router.endpoint,
-                "--port",
-                str(port),
-                "--log-level",
-                "WARNING",
-            ],
-            cwd=ROOT,
-            env=service_env(router.endpoint),
-            stdout=subprocess.DEVNULL,
+        start_module(
+            "services.station", router.endpoint, "--port", str(port), stdout=subprocess.DEVNULL
         )
     )
     bus = ZenohBus("bench", conf=zenoh_config(connect=(router.endpoint,)))

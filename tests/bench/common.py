@@ -12,6 +12,8 @@ ratios to the calibration's pure-Python unit (tests/bench/calibration.py).
 from __future__ import annotations
 
 import statistics
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -195,6 +197,17 @@ def calibrated_figure(
         reference=f"calibration unit ({UNIT_ADDITIONS:,} pure-Python additions, timed in turn)",
         spread=iqr(per) if len(per) > 1 else None,
     )
+
+
+def start_module(module: str, endpoint: str, *args: str, **kwargs) -> subprocess.Popen:
+    """`python -m module --connect endpoint *args --log-level WARNING`, from the repository's
+    root with the services' environment (tests/conftest.service_env; `env` adds to it): one
+    process of a benchmark's live stack, a service or a peer. Other keywords go to Popen."""
+    from tests.conftest import ROOT, service_env
+
+    env = service_env(endpoint, **kwargs.pop("env", {}))
+    argv = [sys.executable, "-m", module, "--connect", endpoint, *args, "--log-level", "WARNING"]
+    return subprocess.Popen(argv, cwd=ROOT, env=env, **kwargs)
 
 
 def stop(procs, router) -> None:
