@@ -64,7 +64,7 @@ from shared.cli import (
 )
 from shared.messages import DEFAULT_CELL, check_cell
 from shared.robot.spec import DEFAULT_ROBOT
-from shared.ros2_node import DISCOVERY
+from shared.ros2 import DISCOVERY
 from shared.scene import PAPER_SCENE
 
 log = logging.getLogger(__name__)

@@ -19,6 +19,10 @@ from dataclasses import dataclass
 from shared.messages import CameraInfo, Header, JointTrajectory, RgbdImage, SceneObject
 from shared.vectors import vec3
 
+DISCOVERY = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+"""The environment of every ROS 2 process benchtalk starts: DDS discovers on this machine only
+(shared.ros2_node.localhost_only sets it in-process; `stack up` gives it to its children)."""
+
 UTTERANCE_TOPIC = "/benchtalk/utterance"
 REPLY_TOPIC = "/benchtalk/reply"
 CONTROLLER_TOPIC = "/joint_trajectory_controller/joint_trajectory"

@@ -13,12 +13,10 @@ from shared import ros2 as ros
 
 log = logging.getLogger(__name__)
 
-DISCOVERY = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-
 
 def localhost_only() -> None:
     """DDS discovers on this machine only: set before a context starts."""
-    os.environ.update(DISCOVERY)
+    os.environ.update(ros.DISCOVERY)
 
 
 def to_ros_time(stamp_ns: int):
