@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from deploy import dialogues
+from shared import ros2 as ros
 from shared.scene import PAPER_SCENE, scene_state
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -67,7 +68,7 @@ def netns():
 def _env() -> dict[str, str]:
     return {
         **os.environ,
-        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+        **ros.DISCOVERY,
         "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
         "PYOPENGL_PLATFORM": os.environ.get("PYOPENGL_PLATFORM", "egl"),
     }

@@ -127,7 +127,7 @@ class BridgeNode:
         self._stop = threading.Event()
         self._ticker: threading.Thread | None = None
         self._held: deque[tuple[JointTrajectory, float]] = deque()
-        """Driving: trajectories waiting for a controller to be matched (_release_held)."""
+        """Driving: trajectories not yet given to the driver, in order (_release_held)."""
 
         from sensor_msgs.msg import JointState as RosJS
         from std_msgs.msg import Float64MultiArray, String
@@ -313,13 +313,10 @@ class BridgeNode:
             traj.gripper,
         )
         if self.driver is not None:
-            if traj.positions and self.pub_traj.get_subscription_count() == 0:
-                # no controller matched yet (DDS discovery is under way): a trajectory sent
-                # now would be lost; held until one is, at most CONTROLLER_WAIT_S
+            self._held.append((traj, time.monotonic()))
+            self._release_held(self.driver)
+            if self._held:  # it is held too, last
                 log.warning("no controller on %s yet; the step waits", self.cfg.controller_topic)
-                self._held.append((traj, time.monotonic()))
-                return
-            self._act(self.driver.on_trajectory(traj, time.monotonic_ns()))
             return
         # the sim runs it: mirrored on ROS 2 (the trajectory, then its gripper command)
         if traj.positions:
@@ -340,12 +337,15 @@ class BridgeNode:
         self._act(driver.on_tick(time.monotonic_ns()))
 
     def _release_held(self, driver: core.Driver) -> None:
-        """The held trajectories, in order, once a controller is matched (or after
-        CONTROLLER_WAIT_S: the driver then fails the step, its joint states unchanged)."""
+        """The held trajectories to the driver, in order. One that moves the arm waits for a
+        controller matched on the controller topic (DDS discovery may be under way, and a
+        trajectory published before is lost), at most CONTROLLER_WAIT_S: the driver then fails
+        the step, its joint states unchanged."""
         while self._held:
             traj, since = self._held[0]
             waited = time.monotonic() - since
-            if self.pub_traj.get_subscription_count() == 0 and waited < CONTROLLER_WAIT_S:
+            unmatched = traj.positions and self.pub_traj.get_subscription_count() == 0
+            if unmatched and waited < CONTROLLER_WAIT_S:
                 return
             if waited >= CONTROLLER_WAIT_S:
                 log.warning("no controller on %s after %.0f s", self.cfg.controller_topic, waited)

@@ -37,9 +37,9 @@ Rules kept:
   a falling part) or an edit moves it; a pushed part wakes, moves, and sleeps again once
   still. With its parts asleep a step of the paper's cell costs about a ninth of one with all
   of them awake (tests/bench/bench_sim.py), a step of a replayed session's moves about a
-  quarter; parts no one touches stay where they are, bit for bit. MuJoCo's integration state does not
-  hold who sleeps: a restored checkpoint starts with every part awake (they sleep again 10
-  steps on).
+  quarter; parts no one touches stay where they are, bit for bit. MuJoCo's integration state
+  does not hold who sleeps: a restored checkpoint starts with every part awake (they sleep
+  again 10 steps on).
 - Grasping is by friction: the fingers squeeze with a force-limited position actuator and
   the object is held by contact friction alone (elliptic cones, impratio 10, stiff finger
   contacts with torsional friction). No weld: friction held every object of the paper's cell

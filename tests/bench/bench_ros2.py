@@ -20,6 +20,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from shared import ros2 as ros
 from tests.bench.common import Figure, Timings, p99, ratio_figure
 from tests.conftest import ROOT
 
@@ -28,7 +29,7 @@ ENDPOINT = "tcp/127.0.0.1:7447"
 
 
 def _env() -> dict[str, str]:
-    return {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "PYTHONUNBUFFERED": "1"}
+    return {**os.environ, **ros.DISCOVERY, "PYTHONUNBUFFERED": "1"}
 
 
 def measure(rounds: int = 6, per_round: int = 5) -> Timings:
