@@ -6,8 +6,9 @@ accepted, 1 when refused, 2 on bad input (a missing or unreadable file, a bad gr
 model). --engine whisper|pocketsphinx|fused|vosk picks the recogniser; --json then also gives
 engine, confirm (true in the confirmation band: text is the sentence the robot would ask
 about) and alternatives (whisper, fused: the best sentences and their scores). The file is heard
-by its audio alone, or with --state STATE as if said in that state of the dialogue (the
-language service's expectation for it: services/language/expect.py)."""
+as said in --state STATE of the dialogue (the language service's expectation for it:
+services/language/expect.py; by default idle, a new command, as the service hears a first
+utterance), or with --no-context by its audio alone."""
 
 from __future__ import annotations
 
@@ -109,12 +110,12 @@ def register(subparsers) -> None:
         help="print one JSON object: text, confidence, accepted, engine, confirm, alternatives",
     )
     add_engine_args(p)
-    add_state_arg(p, None)
+    add_state_arg(p, "idle")
     p.add_argument("--log-level", default="WARNING")
     p.set_defaults(func=_run)
 
 
-def add_state_arg(p, default: str | None) -> None:
+def add_state_arg(p, default: str) -> None:
     from services.language.expect import STATES
 
     p.add_argument(
@@ -122,9 +123,5 @@ def add_state_arg(p, default: str | None) -> None:
         default=default,
         choices=STATES,
         help="hear it as said in this state of the dialogue (what the language service "
-        + (
-            "expects then; default: the audio alone)"
-            if default is None
-            else f"expects then; default {default})"
-        ),
+        f"expects then; default {default}; --no-context: the audio alone)",
     )

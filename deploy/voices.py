@@ -356,10 +356,11 @@ ROOMS = (
 """Where a voice is heard: the noise floor (dB full scale of the noise's RMS; quiet: NOISE,
 about -50 dB) under speech that peaks at -6 dB, or a small room's reverberation (REVERB) over
 the quiet floor. At -20 dB the speech is only 0 to 5 dB above the floor."""
-TUNING_ROOMS = 1
-"""The tuning side hears each of its voices in one room, the rooms dealt in turn (the test side
-in all five): tuning decodes each utterance in several contexts and settings, and on a 2-core
-machine that other work shares one room a voice keeps it under half an hour."""
+TUNING_ROOMS = len(ROOMS)
+"""The tuning side hears each of its voices in every room, as the test side does (630
+utterances, rendered and encoded in about two minutes on a quiet 2-core machine). It had heard
+each voice in one room (126 utterances): too few noisy ones to calibrate on, so the -20 dB
+room's right sentences fell below the confirmation bar."""
 PER_ROOM = (5, 1, 1)
 """What each voice says in each room: commands, near misses, other sentences outside the
 grammar (from its half's sentences, seeded by the voice and the room), then yes and no."""

@@ -169,6 +169,30 @@ def test_log_mel_is_faster_whispers_features_less_the_floor(model, speaker, monk
     assert ours.max() == pytest.approx(plain.max(), abs=0.01)
 
 
+def test_the_prompt_is_text_said_before_as_ctranslate2_takes_it(model, speaker):
+    """The scene's words named before the utterance (WhisperModel.prompt): the decoder after
+    <|startofprev|>, the prompt and the start sequence gives CTranslate2's distribution with
+    the same prompt, and the prompt moves it (the words it names become likelier)."""
+    encoded = model.encode(speaker.render("pick up a yellow object", EN_US))
+    prompt = model.prompt(("cassette", "cylindrical", "yellow"))
+    assert prompt == model.tokens(" cassette, cylindrical, yellow.") and model.prompt(()) == ()
+    tokens = model.tokens(" Pick up a yellow object")
+    prefixes = [tokens[:k] for k in range(len(tokens) + 1)]
+    decoding = model.decoding(encoded, prompt)
+    ours = np.stack([decoding.next_logprobs([p])[0] for p in prefixes])
+    assert decoding.steps == 1 + len(prompt) + len(SOT) + len(tokens)
+    exact = model.reference_logprobs(encoded, prefixes, compute_type="float32", prompt=prompt)
+    assert np.abs(np.exp(ours) - np.exp(exact)).max() < 1e-3
+    plain = np.stack([model.decoding(encoded).next_logprobs([p])[0] for p in prefixes])
+    assert np.abs(ours - plain).max() > 0.1  # the prompt is heard
+    # the engine prompts with the context's words, sorted, only when the context says so
+    engine = WhisperEngine(model)
+    words = frozenset({"yellow", "cassette", "cylindrical"})
+    assert engine._prompt(Context("idle", words=words, prompt=True)) == prompt
+    assert engine._prompt(Context("idle", words=words)) == ()
+    assert engine._prompt(Context("idle", prompt=True)) == () and engine._prompt(None) == ()
+
+
 def test_search_ends_once_the_best_sentence_is_ahead(model, speaker):
     from deploy.asr_cli import language_grammar
 

@@ -25,9 +25,10 @@ Rejection thresholds (measured by tests/bench/bench_asr.py; docs/evaluation/spee
   utterance holding a strict word is accepted only at strict_accept or above, otherwise it is
   asked about.
 
-The dialogue's context (whisper, fused; the language service's Expectation): context_opening
-and context_word are what a sentence gains (log probability) for beginning as the dialogue
-expects and for each of the scene's own words it says (whisper.Context), chosen on the tuning
+The dialogue's context (whisper, fused; the language service's Expectation): context_prompt
+names the scene's own words to Whisper as text said before the utterance; context_opening and
+context_word are what a sentence gains (log probability) for beginning as the dialogue expects
+and for each of the scene's words it says (whisper.Context); all three chosen on the tuning
 voices by tune_asr.py. context: false hears every utterance by the audio alone.
 """
 
@@ -107,6 +108,9 @@ class AsrConfig:
     """Weigh the sentences by the dialogue's context (the language service's Expectation)."""
     context_opening: float = TUNED.get("context", {}).get("opening", 0.0)
     context_word: float = TUNED.get("context", {}).get("word", 0.0)
+    context_prompt: bool = TUNED.get("context", {}).get("prompt", False)
+    """Name the scene's words (the expectation's) to Whisper as text said before the
+    utterance (whisper.WhisperModel.prompt)."""
     whisper_calibration: Logistic = field(default_factory=lambda: _tuned("whisper"))
     pocketsphinx_calibration: Logistic = field(default_factory=lambda: _tuned("pocketsphinx"))
     fused_calibration: Logistic = field(default_factory=lambda: _tuned("fused"))

@@ -200,6 +200,7 @@ def context_of(msg: Expectation | None, config: AsrConfig):
         words=frozenset(msg.words),
         opening_weight=config.context_opening,
         word_weight=config.context_word,
+        prompt=config.context_prompt,
     )
 
 

@@ -60,6 +60,10 @@ from .engines import Coverage, Decoded, EngineError, Utterance, Word
 
 SOT = (50257, 50362)
 """<|startoftranscript|> <|notimestamps|>: tiny.en's start sequence."""
+PREV = 50360
+"""<|startofprev|>: the text before it is what Whisper takes as said before (the prompt)."""
+MAX_PROMPT = 223
+"""Whisper's longest prompt (half its 448 text positions, less the <|startofprev|>)."""
 EOT = 50256
 FRAME_S = 0.01
 
@@ -229,15 +233,27 @@ class WhisperModel:
         mel = np.ascontiguousarray(log_mel(samples, self.filters)[None], dtype=np.float32)
         return np.array(self.model.encode(self.ct2.StorageView.from_array(mel), to_cpu=True))
 
-    def decoding(self, encoded: np.ndarray):
-        """The step-by-step decoder over one utterance (decoder.Decoding: next_logprobs)."""
-        return self.decoder.decoding(encoded, SOT)
+    def decoding(self, encoded: np.ndarray, prompt: tuple[int, ...] = ()):
+        """The step-by-step decoder over one utterance (decoder.Decoding: next_logprobs),
+        after the prompt's tokens as text said before (none: the start sequence alone)."""
+        start = (PREV,) + prompt[-MAX_PROMPT:] + SOT if prompt else SOT
+        return self.decoder.decoding(encoded, start)
+
+    def prompt(self, words: tuple[str, ...]) -> tuple[int, ...]:
+        """The prompt that names words, as text said before: " blue, cassette, red." (Whisper
+        writes what it was told of before more readily; the scene's words, so a user's own
+        cell's words come with it)."""
+        return self.tokens(" " + ", ".join(words) + ".") if words else ()
 
     def reference_logprobs(
-        self, encoded: np.ndarray, prefixes: list[tuple[int, ...]], compute_type: str = "int8"
+        self,
+        encoded: np.ndarray,
+        prefixes: list[tuple[int, ...]],
+        compute_type: str = "int8",
+        prompt: tuple[int, ...] = (),
     ) -> np.ndarray:
-        """log P(next token | audio, prefix) for each prefix by CTranslate2's own decoder (the
-        weights loaded again in `compute_type`, or the loaded model's when it is
+        """log P(next token | audio, prompt, prefix) for each prefix by CTranslate2's own
+        decoder (the weights loaded again in `compute_type`, or the loaded model's when it is
         ENCODER_COMPUTE), each prefix decoded from its start: what decoding() is checked
         against."""
         model = (
@@ -252,12 +268,13 @@ class WhisperModel:
         )
         longest = max(len(p) for p in prefixes)
         # CTranslate2 returns the forced prefix's logits row by row (row i: the distribution
-        # of token i); max_length counts in half steps there, hence 2 * (k + 1) + 2.
+        # of token i); max_length counts in half steps there, hence 2 * (k + 1) + 2, and
+        # counts a prompt's tokens (with its <|startofprev|>) too.
         res = model.generate(
             batch,
-            [list(SOT) + list(p) for p in prefixes],
+            [([PREV, *prompt] if prompt else []) + list(SOT) + list(p) for p in prefixes],
             beam_size=1,
-            max_length=2 * (longest + 1) + 2,
+            max_length=2 * (longest + 1) + 2 + (len(prompt) + 1 if prompt else 0),
             return_logits_vocab=True,
             suppress_blank=False,
             suppress_tokens=[],
@@ -296,6 +313,8 @@ class Context:
     words: frozenset[str] = frozenset()
     opening_weight: float = 0.0
     word_weight: float = 0.0
+    prompt: bool = False
+    """Name the scene's words to the decoder before the utterance (WhisperModel.prompt)."""
 
     def gain(self, before: tuple[str, ...], after: tuple[str, ...]) -> float:
         """What a hypothesis gains as its words grow from `before` to `after`: the opening
@@ -434,6 +453,7 @@ class WhisperEngine:
         self.encoded: np.ndarray | None = None
         """The last utterance's encoder output (the benchmark searches it again in other
         contexts without encoding it again)."""
+        self._prompts: dict[tuple[str, ...], tuple[int, ...]] = {}
 
     def set_context(self, context: Context | None) -> bool:
         """Hear the next utterances in this context (None: by the audio alone). True: this
@@ -541,7 +561,7 @@ class WhisperEngine:
         finals = self._dfa().finals
         cap = int(math.ceil(self.max_rate * speech_s)) + 3
         context = self.context
-        decoding = self.m.decoding(encoded)
+        decoding = self.m.decoding(encoded, self._prompt(context))
         live = [_Hyp(0.0, (), (), (), 0, self._trie(0, True))]
         finished: list[tuple[float, _Hyp, float]] = []
         for _ in range(min(cap, self.max_steps)):
@@ -601,6 +621,15 @@ class WhisperEngine:
         self.steps = decoding.steps
         finished.sort(key=lambda f: (-f[0], f[1].words))
         return finished
+
+    def _prompt(self, context: Context | None) -> tuple[int, ...]:
+        """The context's prompt tokens (none without a context or with its prompt off)."""
+        if context is None or not context.prompt or not context.words:
+            return ()
+        words = tuple(sorted(context.words))
+        if words not in self._prompts:
+            self._prompts = {words: self.m.prompt(words)}
+        return self._prompts[words]
 
     def _result(self, finished, frames: int, seconds: float) -> Decoded:
         if not finished:

@@ -186,7 +186,9 @@ def _search_chunk(indices: list[int]) -> list[tuple[int, str, Heard, float | Non
         _JOB[k] for k in ("records", "encoded", "config", "conditions", "words")
     )
     _, _, wh = engines(config, pocketsphinx=False)
-    weightless = config.context_opening == 0.0 and config.context_word == 0.0
+    weightless = (
+        config.context_opening == 0.0 and config.context_word == 0.0 and not config.context_prompt
+    )
     out = []
     for i in indices:
         r = records[i]

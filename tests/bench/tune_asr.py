@@ -5,9 +5,11 @@ services/asr/tuned.json:
 - Whisper's length prior (length_power: a finished sentence's log probability over its token
   count to this power): with --powers, the one of POWERS that gives the most right commands
   and answers, heard by the audio alone; without, the one tuned.json holds;
-- the dialogue's weights (context_opening, context_word: what a sentence gains for beginning
-  as the dialogue expects and for each of the scene's words it says; whisper.Context), by
-  coordinate search over OPENING_GRID then WORD_GRID: the most right commands and answers,
+- the dialogue's context: whether the scene's words are named to Whisper before the utterance
+  (context_prompt: whisper.WhisperModel.prompt), then its weights (context_opening,
+  context_word: what a sentence gains for beginning as the dialogue expects and for each of
+  the scene's words it says; whisper.Context), by coordinate search over OPENING_GRID then
+  WORD_GRID: the most right commands and answers,
   counted once said in the dialogue's context and once against it (tests/bench/
   asr_material.CONDITIONS), as if the user followed the dialogue half of the time. A weight
   that filtered (too high) loses what is said against the context; none helps nothing;
@@ -16,7 +18,8 @@ services/asr/tuned.json:
   command of it" (out-of-grammar sentences: never right), on every utterance in every
   condition pooled (no context, the dialogue's, against it);
 - the thresholds: accept at the lowest probability where, on the tuning half, no
-  out-of-grammar sentence and at most 0.5 % of the utterances would be accepted wrongly; ask
+  out-of-grammar sentence and, in each condition, at most 0.5 % of the commands and answers
+  would be accepted wrongly (choose_thresholds); ask
   ("Did you say ...?") down to where asking gains most (a right sentence asked about counts
   one, a wrong one minus one: the user says no and repeats); strict words (execute) only above
   every wrong sentence's probability.
@@ -41,9 +44,10 @@ POWERS = (0.5, 0.75, 1.0, 1.25)
 """The length priors --powers searches (without it: the one tuned.json holds, kept)."""
 OPENING_GRID = (0.0, 0.5, 1.0, 2.0, 3.0)
 WORD_GRID = (0.0, 0.5, 1.0)
-WEIGHTS = ((0.0, 0.0), (3.0, 1.0))
-"""The weights tried (opening, word) without --grid: none, and one of each. --grid searches
-OPENING_GRID then WORD_GRID (coordinate search)."""
+WEIGHTS = ((False, 0.0, 0.0), (True, 3.0, 0.0))
+"""The contexts tried (prompt, opening, word) without --grid: none, and one with the prompt and
+an opening weight. --grid tries the prompt, then searches OPENING_GRID then WORD_GRID
+(coordinate search)."""
 """Coarse on purpose: each point decodes the tuning half's commands and answers twice (in and
 against the context), about ten minutes on a busy 2-core machine."""
 MAX_WRONG = 0.005
@@ -62,13 +66,25 @@ def right_of(meaning):
     return right
 
 
-def choose_thresholds(probs, labels, oog) -> dict:
-    n = len(labels)
+def choose_thresholds(probs, labels, oog, groups) -> dict:
+    """groups: each row's condition (none, dialogue, against) for a command or an answer, None
+    for a sentence outside the grammar. Accept at the lowest GRID probability at which no
+    sentence outside the grammar is accepted and, in each condition, at most MAX_WRONG of its
+    commands and answers are accepted wrongly (pooled over the conditions, the wrong ones of
+    the dialogue's context, where the weight lifts an expected but wrong sentence, hid among
+    the others: the tuning half then accepted 6 of its 350 commands wrongly in context)."""
+    sizes: dict = {}
+    for g in groups:
+        if g is not None:
+            sizes[g] = sizes.get(g, 0) + 1
     accept = GRID[-1]
     for t in GRID:
-        wrong = sum(1 for p, y in zip(probs, labels) if p >= t and not y)
+        wrong: dict = {}
+        for p, y, g in zip(probs, labels, groups):
+            if g is not None and p >= t and not y:
+                wrong[g] = wrong.get(g, 0) + 1
         bad_oog = sum(1 for p, o in zip(probs, oog) if p >= t and o)
-        if bad_oog == 0 and wrong <= MAX_WRONG * n:
+        if bad_oog == 0 and all(n <= MAX_WRONG * sizes[g] for g, n in wrong.items()):
             accept = t
             break
     # ask down to where asking gains most: each right sentence in the band a command heard
@@ -153,9 +169,9 @@ def tune(records, config, by_power, by_weights) -> dict:
             w_text.append("")
             w_has.append(False)
     wfit = fit(wx, wy)
-    probs_w, fx, fy, f_oog = [], [], [], []
+    probs_w, fx, fy, f_oog, f_groups = [], [], [], [], []
     k = 0
-    for (i, _, _), text, has in zip(rows, w_text, w_has):
+    for (i, cond, _), text, has in zip(rows, w_text, w_has):
         r = records[i]
         p_w = 0.0
         if has:
@@ -170,12 +186,14 @@ def tune(records, config, by_power, by_weights) -> dict:
         fx.append(x)
         fy.append(right(r, chosen))
         f_oog.append(r.kind in ("near", "other"))
+        f_groups.append(None if r.kind in ("near", "other") else cond)
     ffit = fit(fx, fy)
     probs_f = [ffit(x) for x in fx]
     oog = [records[i].kind in ("near", "other") for i, _, _ in rows]
     labels_w = [right(records[i], t) for (i, _, _), t in zip(rows, w_text)]
-    th_w = choose_thresholds(probs_w, labels_w, oog)
-    th_f = choose_thresholds(probs_f, fy, f_oog)
+    groups = [None if o else cond for o, (_, cond, _) in zip(oog, rows)]
+    th_w = choose_thresholds(probs_w, labels_w, oog, groups)
+    th_f = choose_thresholds(probs_f, fy, f_oog, f_groups)
     return {
         "whisper": {
             "beam": config.whisper_beam,
@@ -185,7 +203,10 @@ def tune(records, config, by_power, by_weights) -> dict:
         "context": {
             "opening": config.context_opening,
             "word": config.context_word,
-            "right_by_weights": {f"{o} {w}": n for (o, w), n in by_weights.items()},
+            "prompt": config.context_prompt,
+            "right_by_weights": {
+                f"{'prompt ' if p else ''}{o} {w}": n for (p, o, w), n in by_weights.items()
+            },
         },
         "thresholds": {
             "whisper_accept": th_w["accept"],
@@ -231,11 +252,11 @@ def main(argv=None) -> int:
         if args.cache:
             Path(args.cache).write_bytes(pickle.dumps((records, encoded)))
     say(f"{len(records)} tuning utterances encoded ({time.perf_counter() - t_start:.0f} s)")
-    config = replace(AsrConfig(), context_opening=0.0, context_word=0.0)
+    config = replace(AsrConfig(), context_opening=0.0, context_word=0.0, context_prompt=False)
     right = right_of(meaning())
     keep = [r for r in records if r.kind in ("command", "answer")]
     by_power: dict[float, int] = {}
-    by_weights: dict[tuple[float, float], int] = {}
+    by_weights: dict[tuple[bool, float, float], int] = {}
     if args.powers or args.grid:
         for power in POWERS if args.powers else (config.whisper_length_power,):
             c = replace(config, whisper_length_power=power)
@@ -245,34 +266,44 @@ def main(argv=None) -> int:
             )
         best_power = max(by_power, key=lambda p: (by_power[p], -abs(p - 1.0)))
         config = replace(config, whisper_length_power=best_power)
-        # with no weight the context changes nothing: in and against it, as heard alone
-        by_weights[0.0, 0.0] = 2 * by_power[best_power]
+        # with no weight and no prompt the context changes nothing: as heard alone
+        by_weights[False, 0.0, 0.0] = 2 * by_power[best_power]
 
-        def weigh(opening: float, word: float) -> int:
-            if (opening, word) not in by_weights:
-                c = replace(config, context_opening=opening, context_word=word)
-                by_weights[opening, word] = right_count(
+        def weigh(prompt: bool, opening: float, word: float) -> int:
+            if (prompt, opening, word) not in by_weights:
+                c = replace(
+                    config, context_prompt=prompt, context_opening=opening, context_word=word
+                )
+                by_weights[prompt, opening, word] = right_count(
                     wh, records, encoded, c, ("dialogue", "against")
                 )
-                say(f"  weights {opening} {word}: {by_weights[opening, word]} right")
-            return by_weights[opening, word]
+                say(
+                    f"  prompt {prompt}, weights {opening} {word}: {by_weights[prompt, opening, word]} right"
+                )
+            return by_weights[prompt, opening, word]
 
-        best_opening = max(OPENING_GRID, key=lambda o: (weigh(o, 0.0), -o))
-        best_word = max(WORD_GRID, key=lambda w: (weigh(best_opening, w), -w))
-        config = replace(config, context_opening=best_opening, context_word=best_word)
+        best_prompt = max((False, True), key=lambda p: (weigh(p, 0.0, 0.0), not p))
+        best_opening = max(OPENING_GRID, key=lambda o: (weigh(best_prompt, o, 0.0), -o))
+        best_word = max(WORD_GRID, key=lambda w: (weigh(best_prompt, best_opening, w), -w))
+        config = replace(
+            config,
+            context_prompt=best_prompt,
+            context_opening=best_opening,
+            context_word=best_word,
+        )
         for r in records:
             r.whisper = {}
         search_all(wh, records, config, encoded=encoded)
     else:
         # one pass: every utterance in every condition with the one weight tried; with no
         # weight the dialogue's conditions hear as no context does, so that needs no search
-        (opening, word) = WEIGHTS[1]
-        tried = replace(config, context_opening=opening, context_word=word)
+        (prompt, opening, word) = WEIGHTS[1]
+        tried = replace(config, context_prompt=prompt, context_opening=opening, context_word=word)
         search_all(wh, records, tried, encoded=encoded)
         none = sum(right(r, r.whisper["none"].decoded.text) for r in keep)
         by_power[config.whisper_length_power] = none
-        by_weights[0.0, 0.0] = 2 * none
-        by_weights[opening, word] = sum(
+        by_weights[WEIGHTS[0]] = 2 * none
+        by_weights[WEIGHTS[1]] = sum(
             right(r, r.whisper[c].decoded.text)
             for r in keep
             for c in ("dialogue", "against")
@@ -281,7 +312,7 @@ def main(argv=None) -> int:
             right(r, r.whisper["none"].decoded.text) for r in keep if "against" not in r.whisper
         )
         say(f"  weights {by_weights} ({time.perf_counter() - t_start:.0f} s)")
-        if by_weights[opening, word] > by_weights[0.0, 0.0]:
+        if by_weights[WEIGHTS[1]] > by_weights[WEIGHTS[0]]:
             config = tried
         else:
             from dataclasses import replace as with_

@@ -40,6 +40,9 @@ DELAY_FRAMES = 0
 WORDS = ("stop", "halt")
 STOPS = ("stop", "halt", "stop now")
 SEED = 2
+TUNING_ROOMS = 1
+"""The tuning half heard in one room a voice, the rooms dealt in turn, as when spotter.json was
+chosen (the recogniser's tuning, tune_asr, hears it in every room: deploy/voices.TUNING_ROOMS)."""
 
 
 def say(msg: str) -> None:
@@ -143,6 +146,7 @@ def main(argv=None) -> int:
     ap.add_argument("--test", action="store_true", help="measure the test half too")
     args = ap.parse_args(argv)
     tuning, test = split()
+    tuning = replace(tuning, rooms=TUNING_ROOMS)
     cache = Path(args.cache) if args.cache else None
     halves: dict = pickle.loads(cache.read_bytes()) if cache and cache.is_file() else {}
     if "tuning" not in halves:
