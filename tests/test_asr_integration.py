@@ -36,7 +36,7 @@ def test_asr_service_hears_commands_and_refuses_the_rest(procs, bus):
         # whisper, the default: "execute" is heard, and asked about below its strict bar
         heard = talker.say("execute", turn=1, stamp_ns=1_000_000_000)
         assert (heard.text, heard.turn) == ("execute", 1)
-        assert heard.accepted == (heard.confidence >= AsrConfig().strict_accept)
+        assert heard.accepted == (heard.confidence >= AsrConfig().whisper_strict)
         assert heard.header.source == "asr" and heard.context == "idle"
         heard = talker.say("pick up a yellow object", turn=2, stamp_ns=5_000_000_000)
         assert heard.text == "pick up a yellow object"

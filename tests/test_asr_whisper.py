@@ -328,7 +328,7 @@ def band_config(p: float) -> AsrConfig:
         whisper_calibration=Logistic((0.0, 0.0, 0.0, 0.0, 0.0), logit(p, 30)),
         whisper_accept=0.9,
         whisper_confirm=0.5,
-        strict_accept=0.97,
+        whisper_strict=0.97,
     )
 
 

@@ -22,8 +22,8 @@ Rejection thresholds (measured by tests/bench/bench_asr.py; docs/evaluation/spee
   fitted on the tuning voices by tests/bench/tune_asr.py, which writes tuned.json beside this
   file with the thresholds it chose there). At or above *_accept: accepted. Between
   *_confirm and *_accept: the confirmation band (the robot asks "Did you say ...?"). An
-  utterance holding a strict word is accepted only at strict_accept or above, otherwise it is
-  asked about.
+  utterance holding a strict word is accepted only at *_strict or above (each engine's own:
+  above its wrong sentences on the tuning half), otherwise it is asked about.
 
 The dialogue's context (whisper, fused; the language service's Expectation): context_prompt
 names the scene's own words to Whisper as text said before the utterance; context_opening and
@@ -103,7 +103,8 @@ class AsrConfig:
     whisper_confirm: float = TUNED["thresholds"]["whisper_confirm"]
     fused_accept: float = TUNED["thresholds"]["fused_accept"]
     fused_confirm: float = TUNED["thresholds"]["fused_confirm"]
-    strict_accept: float = TUNED["thresholds"]["strict_accept"]
+    whisper_strict: float = TUNED["thresholds"]["whisper_strict"]
+    fused_strict: float = TUNED["thresholds"]["fused_strict"]
     context: bool = True
     """Weigh the sentences by the dialogue's context (the language service's Expectation)."""
     context_opening: float = TUNED.get("context", {}).get("opening", 0.0)
@@ -155,7 +156,8 @@ class AsrConfig:
             "whisper_confirm",
             "fused_accept",
             "fused_confirm",
-            "strict_accept",
+            "whisper_strict",
+            "fused_strict",
             "stop_accept",
         ):
             if not 0.0 <= getattr(self, name) <= 1.0:

@@ -99,8 +99,7 @@ def judge(decoded: Decoded, config: AsrConfig, engine: str = "pocketsphinx", dfa
         return _banded(
             config.whisper_calibration(decoded.features),
             decoded.text,
-            config.whisper_accept,
-            config.whisper_confirm,
+            (config.whisper_accept, config.whisper_confirm, config.whisper_strict),
             config,
         )
     if any(w.word.startswith("gbg_") for w in decoded.words):
@@ -129,16 +128,21 @@ def judge(decoded: Decoded, config: AsrConfig, engine: str = "pocketsphinx", dfa
 
 
 def _banded(
-    p: float, text: str, accept: float, confirm: float, config: AsrConfig, chosen: str | None = None
+    p: float,
+    text: str,
+    bars: tuple[float, float, float],
+    config: AsrConfig,
+    chosen: str | None = None,
 ) -> Verdict:
-    """Accepted at `accept` (at strict_accept when a strict word is said), asked about
-    from `confirm`, refused below."""
+    """bars: (accept, confirm, strict). Accepted at accept (at strict when a strict word is
+    said), asked about from confirm, refused below."""
+    accept, confirm, strict = bars
     p = round(p, 4)
     if " ".join(text.split()) in config.stop_sentences:  # recall: a missed stop costs more
         ok = p >= min(accept, config.stop_accept)
         return Verdict(ok, p, "ok" if ok else "low_confidence", text=chosen)
     if any(w in config.strict_words for w in text.split()):
-        accept = max(accept, config.strict_accept)
+        accept = max(accept, strict)
     if p >= accept:
         return Verdict(True, p, "ok", text=chosen)
     if p >= confirm:
@@ -180,8 +184,7 @@ def judge_fused(decoded: Decoded, config: AsrConfig, dfa=None) -> Verdict:
     return _banded(
         config.fused_calibration(x),
         chosen,
-        config.fused_accept,
-        config.fused_confirm,
+        (config.fused_accept, config.fused_confirm, config.fused_strict),
         config,
         chosen=chosen,
     )

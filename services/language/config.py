@@ -44,24 +44,25 @@ declare any plain word; a recogniser can only hear words its grammar lists."""
 
 # The costs of a heard command's consequence, in one place (issue 41; the rule is
 # services/language/consequence.py). Chosen on the tuning voices only by
-# `python -m tests.bench.bench_consequence --tune` (deploy/voices.split()'s tuning half: 70
-# commands heard by Whisper, 30 by the fusion; the test half is never read there), as the asr's
+# `python -m tests.bench.bench_consequence --tune` (deploy/voices.split()'s tuning half: 350
+# commands heard by Whisper, 140 by the fusion; the test half is never read there), as the asr's
 # strict bar is: above every wrong reading of the class heard there, in any band.
 # docs/evaluation/consequence.md has the evidence and the test half's figures.
-ACCEPT_BROAD = 0.99
+ACCEPT_BROAD = 0.998
 """A broad reading (a group, every object, clear) is taken without a question from here: the
 wrong broad readings of the tuning half, heard in the dialogue's context as the asr service
-runs (`python -m tests.bench.bench_consequence --tune`), reached 0.9877, 0.974, 0.9644 and
-0.9356."""
+runs (`python -m tests.bench.bench_consequence --tune`), reached 0.9965, 0.9919, 0.9896 and
+0.9895 (15 in all)."""
 ACCEPT_FINAL = 0.99
-"""execute, cancel, continue: the asr's strict bar (services/asr/tuned.json strict_accept,
-chosen on the tuning half for "execute"); the tuning half says none of these three, so there is
-nothing to tune it on here."""
-COMPETITOR_MARGIN = 1.0
+"""execute, cancel, continue: asked about below this. The asr's own strict bar for "execute" and
+"continue" (services/asr/tuned.json whisper_strict, chosen on the tuning half) is above it, so
+here it holds "cancel" and a recogniser whose bar is lower; the tuning half says none of these
+three, so there is nothing to tune it on here."""
+COMPETITOR_MARGIN = 0.75
 """A competitor with one property or number word more, scored within this of the best
 sentence (Whisper's n-best: log probability a token under the length prior), is asked about.
-The one wrong best sentence of the tuning half with such a competitor (heard in the dialogue's
-context) led it by 0.784."""
+The wrong best sentences of the tuning half with such a competitor (heard in the dialogue's
+context) led it by 0.014, 0.293, 0.568 and 0.571."""
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import pickle
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -300,7 +301,9 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", help="keep the half's encoded utterances in this file")
     ap.add_argument("--tune", action="store_true", help="choose the costs on the tuning half")
     ap.add_argument(
-        "--searched", help="keep the test half's searched records in this file and reuse them"
+        "--searched",
+        help="keep the test half's searched records in this file and reuse them (the same file "
+        "as bench_asr_engines --searched)",
     )
     args = ap.parse_args(argv)
     if args.tune:
@@ -321,11 +324,15 @@ def main(argv=None) -> int:
             )
         return 0
     if args.searched and Path(args.searched).is_file():
-        records, voices = pickle.loads(Path(args.searched).read_bytes())
+        # bench_asr_engines --searched's file: (records, voices, seconds)
+        records, voices, _ = pickle.loads(Path(args.searched).read_bytes())
     else:
+        t0 = time.perf_counter()
         records, voices = test_records(args.cache)
         if args.searched:
-            Path(args.searched).write_bytes(pickle.dumps((records, voices)))
+            Path(args.searched).write_bytes(
+                pickle.dumps((records, voices, time.perf_counter() - t0))
+            )
     on, off = count(records, config_with()), count(records, config_with(**OFF))
     for f in figures(on, off, voices):
         mark = "" if f.ok is None else (" ok" if f.ok else " MISSED")

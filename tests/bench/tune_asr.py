@@ -22,7 +22,8 @@ services/asr/tuned.json:
   would be accepted wrongly (choose_thresholds); ask
   ("Did you say ...?") down to where asking gains most (a right sentence asked about counts
   one, a wrong one minus one: the user says no and repeats); strict words (execute) only above
-  every wrong sentence's probability.
+  every wrong sentence's probability, each engine above its own (with one bar for both, the
+  fusion's wrong sentences set Whisper's at 0.998; its own give 0.993).
 
     .venv/bin/python -m tests.bench.tune_asr [--write] [--cache FILE.pkl]
 
@@ -213,7 +214,8 @@ def tune(records, config, by_power, by_weights) -> dict:
             "whisper_confirm": th_w["confirm"],
             "fused_accept": th_f["accept"],
             "fused_confirm": th_f["confirm"],
-            "strict_accept": max(th_w["strict"], th_f["strict"]),
+            "whisper_strict": th_w["strict"],
+            "fused_strict": th_f["strict"],
         },
         "calibration": {
             "whisper": wfit.as_dict(),
