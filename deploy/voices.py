@@ -359,8 +359,8 @@ the quiet floor. At -20 dB the speech is only 0 to 5 dB above the floor."""
 TUNING_ROOMS = len(ROOMS)
 """The tuning side hears each of its voices in every room, as the test side does (630
 utterances, rendered and encoded in about two minutes on a quiet 2-core machine). It had heard
-each voice in one room (126 utterances): too few noisy ones to calibrate on, so the -20 dB
-room's right sentences fell below the confirmation bar."""
+each voice in one room (126 utterances, 14 in each noisy room): too few to fit a calibration
+and set the bars on."""
 PER_ROOM = (5, 1, 1)
 """What each voice says in each room: commands, near misses, other sentences outside the
 grammar (from its half's sentences, seeded by the voice and the room), then yes and no."""

@@ -184,7 +184,11 @@ def test_the_prompt_is_text_said_before_as_ctranslate2_takes_it(model, speaker):
     exact = model.reference_logprobs(encoded, prefixes, compute_type="float32", prompt=prompt)
     assert np.abs(np.exp(ours) - np.exp(exact)).max() < 1e-3
     plain = np.stack([model.decoding(encoded).next_logprobs([p])[0] for p in prefixes])
-    assert np.abs(ours - plain).max() > 0.1  # the prompt is heard
+    # the words it names become likelier where they could come: "yellow" after "Pick up a",
+    # and "cassette" there too (which the audio does not say)
+    k = tokens.index(model.token(" yellow"))
+    for word in (" yellow", " cassette"):
+        assert ours[k, model.token(word)] > plain[k, model.token(word)] + 0.2, word
     # the engine prompts with the context's words, sorted, only when the context says so
     engine = WhisperEngine(model)
     words = frozenset({"yellow", "cassette", "cylindrical"})
