@@ -185,6 +185,10 @@ SENTENCE = "what are you holding"
 """Said during an execute: the spotter fires on it (it hears "halt" in Piper's joe saying it;
 it fires on 88 % of the test voices' sentences, docs/evaluation/stop.md), the arm halts, and
 the whole sentence's decode then shows the halt was spurious."""
+SENTENCE_ACCEPT = 0.98
+"""The asr's accept bar in that test. The path it tests needs the whole sentence accepted (one
+asked about leaves the arm stopped: tests/test_stop_resume.py), and with the tuned bar (0.99)
+Piper's joe saying it is heard right at 0.985, so it would be asked about."""
 
 
 @pytest.mark.integration
@@ -193,7 +197,10 @@ def test_a_sentence_the_spotter_fires_on_halts_then_goes_on_by_itself_and_is_ans
     resumes reaching this test (wall), and to the first new joint state after the arm stood
     still (the resumed step's first; wall, and sim time from the halted event's stamp); and a
     part of it: the end of the sentence to its whole decode reaching this test."""
-    for name in ("asr", "spatial", "language", "reasoning", "motion"):
+    accept = procs.tmp / "asr.yaml"
+    accept.write_text(f"whisper_accept: {SENTENCE_ACCEPT}\n", encoding="utf-8")
+    procs.service("asr", "--scene", SCENE, "--config", str(accept))
+    for name in ("spatial", "language", "reasoning", "motion"):
         procs.service(name, "--scene", SCENE)
     procs.service("sim", "--scene", SCENE, "--realtime")
     wait_alive(bus, set(SERVICES))
