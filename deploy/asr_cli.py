@@ -60,8 +60,7 @@ def _run(args) -> int:
                 core.set_grammar(grammar.jsgf, grammar.phrases, grammar.vocabulary, 0),
                 grammar.source,
             )
-        if args.state:
-            core.on_expectation(state_expectation(args.state, config.scene))
+        core.on_expectation(state_expectation(args.state, config.scene))
     except (AudioError, ConfigError, EngineError, SceneError, SetupError, OSError) as exc:
         raise CliError(one_line(str(exc))) from None
     heard = core.decode(samples)

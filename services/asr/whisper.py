@@ -64,6 +64,14 @@ PREV = 50360
 """<|startofprev|>: the text before it is what Whisper takes as said before (the prompt)."""
 MAX_PROMPT = 223
 """Whisper's longest prompt (half its 448 text positions, less the <|startofprev|>)."""
+
+
+def start_sequence(prompt: tuple[int, ...] = ()) -> tuple[int, ...]:
+    """What the decoder starts after: the prompt (its last MAX_PROMPT tokens) as text said
+    before, then the start of the transcript; without a prompt, SOT alone."""
+    return (PREV,) + tuple(prompt[-MAX_PROMPT:]) + SOT if prompt else SOT
+
+
 EOT = 50256
 FRAME_S = 0.01
 
@@ -236,8 +244,7 @@ class WhisperModel:
     def decoding(self, encoded: np.ndarray, prompt: tuple[int, ...] = ()):
         """The step-by-step decoder over one utterance (decoder.Decoding: next_logprobs),
         after the prompt's tokens as text said before (none: the start sequence alone)."""
-        start = (PREV,) + prompt[-MAX_PROMPT:] + SOT if prompt else SOT
-        return self.decoder.decoding(encoded, start)
+        return self.decoder.decoding(encoded, start_sequence(prompt))
 
     def prompt(self, words: tuple[str, ...]) -> tuple[int, ...]:
         """The prompt that names words, as text said before: " blue, cassette, red." (Whisper
@@ -267,14 +274,15 @@ class WhisperModel:
             np.ascontiguousarray(np.repeat(encoded, len(prefixes), axis=0))
         )
         longest = max(len(p) for p in prefixes)
+        start = start_sequence(prompt)
         # CTranslate2 returns the forced prefix's logits row by row (row i: the distribution
         # of token i); max_length counts in half steps there, hence 2 * (k + 1) + 2, and
         # counts a prompt's tokens (with its <|startofprev|>) too.
         res = model.generate(
             batch,
-            [([PREV, *prompt] if prompt else []) + list(SOT) + list(p) for p in prefixes],
+            [list(start + p) for p in prefixes],
             beam_size=1,
-            max_length=2 * (longest + 1) + 2 + (len(prompt) + 1 if prompt else 0),
+            max_length=2 * (longest + 1) + 2 + len(start) - len(SOT),
             return_logits_vocab=True,
             suppress_blank=False,
             suppress_tokens=[],
@@ -453,7 +461,8 @@ class WhisperEngine:
         self.encoded: np.ndarray | None = None
         """The last utterance's encoder output (the benchmark searches it again in other
         contexts without encoding it again)."""
-        self._prompts: dict[tuple[str, ...], tuple[int, ...]] = {}
+        self._prompt_of: tuple[tuple[str, ...], tuple[int, ...]] = ((), ())
+        """The last context's words and their prompt tokens (WhisperModel.prompt)."""
 
     def set_context(self, context: Context | None) -> bool:
         """Hear the next utterances in this context (None: by the audio alone). True: this
@@ -627,9 +636,9 @@ class WhisperEngine:
         if context is None or not context.prompt or not context.words:
             return ()
         words = tuple(sorted(context.words))
-        if words not in self._prompts:
-            self._prompts = {words: self.m.prompt(words)}
-        return self._prompts[words]
+        if words != self._prompt_of[0]:
+            self._prompt_of = (words, self.m.prompt(words))
+        return self._prompt_of[1]
 
     def _result(self, finished, frames: int, seconds: float) -> Decoded:
         if not finished:

@@ -67,7 +67,7 @@ def right_of(meaning):
     return right
 
 
-def choose_thresholds(probs, labels, oog, groups) -> dict:
+def choose_thresholds(probs, labels, groups) -> dict:
     """groups: each row's condition (none, dialogue, against) for a command or an answer, None
     for a sentence outside the grammar. Accept at the lowest GRID probability at which no
     sentence outside the grammar is accepted and, in each condition, at most MAX_WRONG of its
@@ -84,7 +84,7 @@ def choose_thresholds(probs, labels, oog, groups) -> dict:
         for p, y, g in zip(probs, labels, groups):
             if g is not None and p >= t and not y:
                 wrong[g] = wrong.get(g, 0) + 1
-        bad_oog = sum(1 for p, o in zip(probs, oog) if p >= t and o)
+        bad_oog = sum(1 for p, g in zip(probs, groups) if p >= t and g is None)
         if bad_oog == 0 and all(n <= MAX_WRONG * sizes[g] for g, n in wrong.items()):
             accept = t
             break
@@ -170,7 +170,7 @@ def tune(records, config, by_power, by_weights) -> dict:
             w_text.append("")
             w_has.append(False)
     wfit = fit(wx, wy)
-    probs_w, fx, fy, f_oog, f_groups = [], [], [], [], []
+    probs_w, fx, fy, f_groups = [], [], [], []
     k = 0
     for (i, cond, _), text, has in zip(rows, w_text, w_has):
         r = records[i]
@@ -186,15 +186,13 @@ def tune(records, config, by_power, by_weights) -> dict:
         chosen, x = fused_features(p_s, s_text, p_w, text)
         fx.append(x)
         fy.append(right(r, chosen))
-        f_oog.append(r.kind in ("near", "other"))
         f_groups.append(None if r.kind in ("near", "other") else cond)
     ffit = fit(fx, fy)
     probs_f = [ffit(x) for x in fx]
-    oog = [records[i].kind in ("near", "other") for i, _, _ in rows]
     labels_w = [right(records[i], t) for (i, _, _), t in zip(rows, w_text)]
-    groups = [None if o else cond for o, (_, cond, _) in zip(oog, rows)]
-    th_w = choose_thresholds(probs_w, labels_w, oog, groups)
-    th_f = choose_thresholds(probs_f, fy, f_oog, f_groups)
+    groups = [None if records[i].kind in ("near", "other") else c for i, c, _ in rows]
+    th_w = choose_thresholds(probs_w, labels_w, groups)
+    th_f = choose_thresholds(probs_f, fy, f_groups)
     return {
         "whisper": {
             "beam": config.whisper_beam,
