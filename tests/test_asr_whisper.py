@@ -31,8 +31,10 @@ from services.asr import fsg
 from services.asr.calibrate import Logistic, fit, logit, reliability
 from services.asr.config import AsrConfig, ConfigError, load_config
 from services.asr.core import fused_features, judge
+from services.asr.decoder import DecoderError
 from services.asr.engines import Decoded, Word
 from services.asr.whisper import (
+    SHORTLIST,
     SOT,
     Context,
     WhisperEngine,
@@ -167,6 +169,34 @@ def test_log_mel_is_faster_whispers_features_less_the_floor(model, speaker, monk
     lead = slice(0, 25)
     assert ours[:, lead].mean() < plain[:, lead].mean() - 0.2
     assert ours.max() == pytest.approx(plain.max(), abs=0.01)
+
+
+def test_a_shortlist_is_the_whole_distribution_renormalised_over_its_tokens(model, speaker):
+    """With a shortlist the decoder's rows are the whole vocabulary's log probabilities
+    renormalised over the shortlist's tokens (to float32's rounding), -inf elsewhere; the
+    engine's shortlist holds every token of its grammar's words however rare, so a user's
+    own cell's words can be heard."""
+    encoded = model.encode(speaker.render("put it in hole four", EN_US))
+    tokens = model.tokens(" Put it in hole 4")
+    prefixes = [tokens[:k] for k in range(len(tokens) + 1)]
+    ids = sorted(set(range(500)) | set(tokens) | {50256})
+    whole = model.decoding(encoded).next_logprobs(prefixes)
+    short = model.decoding(encoded, shortlist=model.decoder.shortlist(ids)).next_logprobs(prefixes)
+    outside = np.setdiff1d(np.arange(whole.shape[1]), ids)
+    assert np.isneginf(short[:, outside]).all()
+    renormalised = whole[:, ids] - np.logaddexp.reduce(whole[:, ids], axis=1, keepdims=True)
+    assert np.abs(short[:, ids] - renormalised).max() < 1e-4
+    assert np.allclose(np.exp(short[:, ids]).sum(axis=1), 1.0)
+    with pytest.raises(DecoderError):
+        model.decoder.shortlist([model.decoder.vocabulary])
+    rare = SMALL.replace("(red | blue | green)", "(red | blue | green | turquoise | sprocket)")
+    engine = WhisperEngine(model)
+    engine.set_grammar(rare)
+    for word in (" sprocket", " Sprocket", " turquoise", " 4", " execute"):
+        assert set(model.tokens(word)) <= set(engine._shortlist.ids.tolist()), word
+    assert min(max(model.tokens(w)) for w in (" sprocket", " turquoise")) >= SHORTLIST
+    assert len(engine._shortlist.ids) < SHORTLIST + 100
+    assert WhisperEngine(model, shortlist=None)._shortlist is None
 
 
 def test_the_prompt_is_text_said_before_as_ctranslate2_takes_it(model, speaker):

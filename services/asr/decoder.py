@@ -14,6 +14,11 @@ self-attention, cross-attention over the encoder's output and a GELU feed-forwar
 learned positions; the output projection tied to the token embeddings. tests/test_asr_whisper.py
 checks its log probabilities against CTranslate2's own decoder on the same audio.
 
+A shortlist (Decoder.shortlist) restricts the output to some tokens: the projection is then
+a copy of those tokens' columns (the whole one streams 80 MB from memory at every step, about
+half the step's time), the log probabilities are normalised over them and every other token
+gets -inf. services/asr/whisper.py says which tokens and why.
+
 Determinism: float32 matrix products through numpy's BLAS, with the thread count fixed for
 every call (threadpoolctl): the same audio gives the same numbers on the same machine.
 """
@@ -109,6 +114,15 @@ def log_softmax(logits: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class Shortlist:
+    """The tokens a decoding may output (sorted ids) and their columns of the projection."""
+
+    ids: np.ndarray
+    projection: np.ndarray
+    """[width, len(ids)], contiguous."""
+
+
+@dataclass(frozen=True)
 class _Layer:
     self_norm: tuple[np.ndarray, np.ndarray]
     qkv: tuple[np.ndarray, np.ndarray]
@@ -188,10 +202,23 @@ class Decoder:
     def vocabulary(self) -> int:
         return self.embeddings.shape[0]
 
-    def decoding(self, encoded: np.ndarray, start: tuple[int, ...]) -> Decoding:
+    def shortlist(self, ids) -> Shortlist:
+        """A shortlist of these token ids (any order, repeats allowed). Raises DecoderError
+        for an id outside the vocabulary."""
+        ids = np.unique(np.asarray(list(ids), dtype=np.int64))
+        if len(ids) == 0 or ids[0] < 0 or ids[-1] >= self.vocabulary:
+            raise DecoderError(f"a shortlist needs token ids in [0, {self.vocabulary})")
+        return Shortlist(ids, np.ascontiguousarray(self.projection[:, ids]))
+
+    def decoding(
+        self, encoded: np.ndarray, start: tuple[int, ...], shortlist: Shortlist | None = None
+    ) -> Decoding:
         """A decoding of one utterance: encoded is the encoder's output [1, frames, width]
-        (or [frames, width]); start, the start-of-transcript tokens every prefix follows."""
-        return Decoding(self, np.asarray(encoded, dtype=np.float32).reshape(-1, self.width), start)
+        (or [frames, width]); start, the start-of-transcript tokens every prefix follows;
+        shortlist: the tokens it may output (None: all)."""
+        return Decoding(
+            self, np.asarray(encoded, dtype=np.float32).reshape(-1, self.width), start, shortlist
+        )
 
     # ---- the network
     def _split(self, x: np.ndarray, batch: int, n: int) -> np.ndarray:
@@ -221,10 +248,12 @@ class Decoder:
         tokens: np.ndarray,
         past: list[tuple[np.ndarray, np.ndarray]] | None,
         cross: list[tuple[np.ndarray, np.ndarray]],
+        shortlist: Shortlist | None = None,
     ):
         """tokens [batch, n] after `past` (per layer, keys and values [batch, heads, t,
         width / heads] of the t tokens before them, or None) -> (the logits after the last
-        token [batch, vocabulary], the keys and values with these tokens [.., t + n, ..])."""
+        token [batch, vocabulary], or [batch, len(shortlist.ids)] for the shortlist's
+        tokens, the keys and values with these tokens [.., t + n, ..])."""
         batch, n = tokens.shape
         t = 0 if past is None else past[0][0].shape[2]
         if t + n > self.positions.shape[0]:
@@ -270,7 +299,7 @@ class Decoder:
                 w, b = layer.ffn_out
                 x = x + h @ w + b
             last = _layer_norm(x.reshape(batch, n, self.width)[:, -1], *self.final_norm)
-            logits = last @ self.projection
+            logits = last @ (self.projection if shortlist is None else shortlist.projection)
         return logits, present
 
 
@@ -278,11 +307,19 @@ class Decoding:
     """One utterance's decoding: next_logprobs(prefixes) for any prefixes, each step computed
     from the cached keys and values of the prefix one token shorter when it was asked before
     (a beam asks for its live prefixes, each one token longer than a prefix of the step
-    before), from the start otherwise. Only the last two lengths asked are kept."""
+    before), from the start otherwise. Only the last two lengths asked are kept. With a
+    shortlist, each row is normalised over its tokens and every other token is -inf."""
 
-    def __init__(self, decoder: Decoder, encoded: np.ndarray, start: tuple[int, ...]):
+    def __init__(
+        self,
+        decoder: Decoder,
+        encoded: np.ndarray,
+        start: tuple[int, ...],
+        shortlist: Shortlist | None = None,
+    ):
         self.decoder = decoder
         self.start = tuple(start)
+        self.shortlist = shortlist
         self.cross = decoder.cross_keys(encoded)
         self._kept: dict[tuple[int, ...], list[tuple[np.ndarray, np.ndarray]]] = {}
         self.steps = 0
@@ -290,7 +327,10 @@ class Decoding:
 
     def next_logprobs(self, prefixes: list[tuple[int, ...]]) -> np.ndarray:
         """log P(next token | audio, start + prefix) for each prefix: [len(prefixes), vocab]."""
-        out = np.empty((len(prefixes), self.decoder.vocabulary))
+        if self.shortlist is None:
+            out = np.empty((len(prefixes), self.decoder.vocabulary))
+        else:
+            out = np.full((len(prefixes), self.decoder.vocabulary), -np.inf)
         groups: dict[tuple[int, bool], list[int]] = {}
         for i, p in enumerate(prefixes):
             cached = len(p) > 0 and p[:-1] in self._kept
@@ -309,9 +349,12 @@ class Decoding:
             else:
                 past = None
                 tokens = np.array([self.start + p for p in chosen], dtype=np.int64)
-            logits, present = self.decoder.forward(tokens, past, self.cross)
+            logits, present = self.decoder.forward(tokens, past, self.cross, self.shortlist)
             self.steps += tokens.size
-            out[rows] = log_softmax(logits)
+            if self.shortlist is None:
+                out[rows] = log_softmax(logits)
+            else:
+                out[np.asarray(rows)[:, None], self.shortlist.ids] = log_softmax(logits)
             for b, p in enumerate(chosen):
                 self._kept[p] = [(k[b], v[b]) for k, v in present]
         longest = max(len(p) for p in prefixes)

@@ -32,7 +32,9 @@ How one utterance is decoded:
 
 Speed: the decoder runs step by step with a key/value cache (decoder.py; CTranslate2's Whisper
 API has none and re-decoded every live prefix at every step): a step costs one token per live
-hypothesis (docs/evaluation/speech.md has the decode times).
+hypothesis, and its output is a shortlist of the vocabulary (SHORTLIST: the commonest tokens
+and every token of the grammar's words), normalised over it (docs/evaluation/speech.md has
+the decode times).
 
 Determinism: features, batch order and the beam's ties depend on the audio alone; encoder and
 decoder run with fixed threads on the CPU, so the same audio gives the same sentence and scores.
@@ -55,7 +57,7 @@ from shared import english
 from shared.jsgf import Jsgf, JsgfError
 
 from . import fsg
-from .decoder import Decoder, DecoderError, log_softmax
+from .decoder import Decoder, DecoderError, Shortlist, log_softmax
 from .engines import Coverage, Decoded, EngineError, Utterance, Word
 
 SOT = (50257, 50362)
@@ -128,6 +130,18 @@ percentile of the utterance's frames is the floor; FLOOR_OVER times it is subtra
 each frame's power, which keeps at least FLOOR_KEEP of its own. Chosen by hand on the tuning
 voices only (deploy/voices.split_voices; right commands of 168, beam 8, before STOP_MARGIN):
 none 110, (2, 0.05) 116, (3, 0.02) 114, (2, 0.02, 20th percentile) 106."""
+
+
+SHORTLIST = 8192
+"""The decoder's output: the first SHORTLIST token ids (GPT-2's byte pairs, which Whisper's
+English tokenizer keeps, are numbered in the order they were merged, the commonest first: the
+bytes, then " the", " a", ...), and every token of the grammar's words as the engine may spell
+them (WhisperEngine.shortlist_ids), so any sentence of the grammar can be said and the
+decoder's favourite token, against which a token's gap is measured (Feature), is still one of
+the common words speech outside the grammar makes it want. The whole 51,864-token projection
+streamed 80 MB from memory at each step, about half the search's time. Chosen on the tuning
+voices only (right commands of 350 in the dialogue's context, beam 8): all tokens 252, 16,384
+252, 8,192 252, 4,096 251."""
 
 
 N_FFT = 400
@@ -241,10 +255,11 @@ class WhisperModel:
         mel = np.ascontiguousarray(log_mel(samples, self.filters)[None], dtype=np.float32)
         return np.array(self.model.encode(self.ct2.StorageView.from_array(mel), to_cpu=True))
 
-    def decoding(self, encoded: np.ndarray, prompt: tuple[int, ...] = ()):
+    def decoding(self, encoded: np.ndarray, prompt: tuple[int, ...] = (), shortlist=None):
         """The step-by-step decoder over one utterance (decoder.Decoding: next_logprobs),
-        after the prompt's tokens as text said before (none: the start sequence alone)."""
-        return self.decoder.decoding(encoded, start_sequence(prompt))
+        after the prompt's tokens as text said before (none: the start sequence alone);
+        shortlist: a decoder.Shortlist of the tokens it may output (None: all)."""
+        return self.decoder.decoding(encoded, start_sequence(prompt), shortlist)
 
     def prompt(self, words: tuple[str, ...]) -> tuple[int, ...]:
         """The prompt that names words, as text said before: " blue, cassette, red." (Whisper
@@ -425,7 +440,8 @@ commands of 168, beam 8): to the cap 116, margin 1.0 116, 0.5 116, 0.0 119, -0.5
 class WhisperEngine:
     """Engine protocol (engines.py). beam: live hypotheses kept per step; length_power and
     max_rate: the length prior (see search and rank); stop_margin: when the search ends
-    (search)."""
+    (search); shortlist: the common tokens the decoder outputs besides the grammar's
+    (SHORTLIST; None: the whole vocabulary)."""
 
     name = "whisper"
 
@@ -437,8 +453,12 @@ class WhisperEngine:
         max_rate: float = 6.0,
         max_steps: int = 64,
         stop_margin: float | None = STOP_MARGIN,
+        shortlist: int | None = SHORTLIST,
     ):
         self.m = model
+        self.common = shortlist
+        self._shortlist: Shortlist | None = None
+        """The decoder.Shortlist of the grammar loaded (None: the whole vocabulary)."""
         self.stop_margin = stop_margin
         self.steps = 0
         """Tokens the decoder ran for the last utterance."""
@@ -478,9 +498,10 @@ class WhisperEngine:
     ) -> Coverage:
         if self._utterance.open:
             raise EngineError("cannot change the grammar inside an utterance")
+        cached = self._cache.get(jsgf_text)
         try:
             parsed = Jsgf.parse(jsgf_text)
-            dfa = self._cache.get(jsgf_text) or fsg.compile_jsgf(parsed)
+            dfa = cached or fsg.compile_jsgf(parsed)
         except JsgfError as exc:
             raise EngineError(f"bad JSGF grammar: {exc}") from None
         if not dfa.finals:
@@ -488,7 +509,24 @@ class WhisperEngine:
         self._cache = {jsgf_text: dfa}
         self.dfa = dfa
         self._tries = {}
+        if cached is None:
+            self._shortlist = (
+                None if self.common is None else self.m.decoder.shortlist(self.shortlist_ids(dfa))
+            )
         return Coverage(words=parsed.words())
+
+    def shortlist_ids(self, dfa: fsg.Dfa) -> set[int]:
+        """The tokens the decoder outputs with this grammar (SHORTLIST): the first `common`
+        ids, the end of text and the final punctuation, and every token of every spelling of
+        the grammar's words (_variants, first in a sentence or not, and the contractions)."""
+        ids = set(range(min(self.common or 0, self.m.decoder.vocabulary)))
+        ids |= {EOT, *self.m._ends}
+        words = {w for arcs in dfa.arcs for w in arcs} | set(CONTRACTIONS.values())
+        for word in words:
+            for first in (True, False):
+                for toks in self._variants(word, first):
+                    ids.update(toks)
+        return ids
 
     def _variants(self, word: str, first: bool) -> set[tuple[int, ...]]:
         out = {self.m.tokens(" " + word)}
@@ -570,7 +608,7 @@ class WhisperEngine:
         finals = self._dfa().finals
         cap = int(math.ceil(self.max_rate * speech_s)) + 3
         context = self.context
-        decoding = self.m.decoding(encoded, self._prompt(context))
+        decoding = self.m.decoding(encoded, self._prompt(context), self._shortlist)
         live = [_Hyp(0.0, (), (), (), 0, self._trie(0, True))]
         finished: list[tuple[float, _Hyp, float]] = []
         for _ in range(min(cap, self.max_steps)):
