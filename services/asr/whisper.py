@@ -28,7 +28,8 @@ How one utterance is decoded:
   tokens, of how far each token's log probability is below the decoder's favourite token at
   that place (speech outside the grammar makes the decoder want other words), the margin to
   the best other sentence the beam finished, its score by the audio alone, and what the
-  context gave it. core.judge turns them into a calibrated probability.
+  context gave it, and whether the decoder was told the scene's words. core.judge turns them
+  into a calibrated probability.
 
 Speed: the decoder runs step by step with a key/value cache (decoder.py; CTranslate2's Whisper
 API has none and re-decoded every live prefix at every step): a step costs one token per live
@@ -124,18 +125,25 @@ def speech_seconds(samples: np.ndarray) -> float:
 
 FLOOR_QUANTILE = 10
 FLOOR_OVER = 2.0
-FLOOR_KEEP = 0.05
+FLOOR_KEEP = 0.4
 """The room's floor taken off the mel spectrum (log_mel): per mel band, the FLOOR_QUANTILE-th
 percentile of the utterance's frames is the floor; FLOOR_OVER times it is subtracted from
-each frame's power, which keeps at least FLOOR_KEEP of its own. Chosen by hand on the tuning
-voices only (deploy/voices.split_voices; right commands of 168, beam 8, before STOP_MARGIN):
-none 110, (2, 0.05) 116, (3, 0.02) 114, (2, 0.02, 20th percentile) 106."""
+each frame's power, and nothing goes below FLOOR_KEEP times the floor (the same level in
+every frame of a band, where the floor before this one kept a fraction of each frame's own
+noise). FLOOR_OVER 0: the features as Whisper computes them.
+
+Chosen on the tuning half only (deploy/voices.split, every room; right commands of 350 in
+the dialogue's context / heard alone; beam 8, the shortlist): no floor taken off 245; each
+frame's own 0.05 kept (the floor before this one, chosen on an earlier tuning set) 252 / 228;
+the same level kept at 0.05 of the floor: 249, 0.2: 260 / 235, **0.4: 263 / 236**, 0.7:
+257 / 234, 1.0: 251 / 231; 1.5 times the floor off and 0.4 kept: 262 / 235. The gain is in
+the -20 dB room (16 of 70 right to 27)."""
 
 
 SHORTLIST = 8192
 """The decoder's output: the first SHORTLIST token ids (GPT-2's byte pairs, which Whisper's
 English tokenizer keeps, are numbered in the order they were merged, the commonest first: the
-bytes, then " the", " a", ...), and every token of the grammar's words as the engine may spell
+bytes, then " t", " a", "he", "in", ... " the" at 262), and every token of the grammar's words as the engine may spell
 them (WhisperEngine.shortlist_ids), so any sentence of the grammar can be said and the
 decoder's favourite token, against which a token's gap is measured (Feature), is still one of
 the common words speech outside the grammar makes it want. The whole 51,864-token projection
@@ -189,9 +197,9 @@ def log_mel(samples: np.ndarray, filters: np.ndarray) -> np.ndarray:
     spectrum = np.fft.rfft(windows * window, n=N_FFT, axis=-1).astype(np.complex64)
     power = np.abs(spectrum.T[:, :-1]) ** 2
     mel = (filters @ power)[:, :n]
-    if frames > 0:
+    if frames > 0 and FLOOR_OVER > 0:
         floor = np.percentile(mel[:, :frames], FLOOR_QUANTILE, axis=1, keepdims=True)
-        mel = np.maximum(mel - FLOOR_OVER * floor, FLOOR_KEEP * mel)
+        mel = np.maximum(mel - FLOOR_OVER * floor, FLOOR_KEEP * floor)
     log = np.log10(np.clip(mel, 1e-10, None))
     log = np.maximum(log, log.max() - 8.0)
     return (log + 4.0) / 4.0
@@ -395,16 +403,27 @@ class Feature:
     gain: float = 0.0
     """What the context gave it (Context.gain, summed) over its tokens ** length_power: 0
     without a context, or when nothing of it was expected."""
+    prompted: bool = False
+    """Whether the decoder was told the scene's words (Context.prompt): with them its tokens
+    are surer, so the calibration must know (fitted without it, a sentence heard alone looked
+    less sure than it was)."""
 
     def vector(self) -> tuple[float, ...]:
-        return (self.mean_gap, self.worst_gap, min(self.margin, 10.0), self.mean_logp, self.gain)
+        return (
+            self.mean_gap,
+            self.worst_gap,
+            min(self.margin, 10.0),
+            self.mean_logp,
+            self.gain,
+            1.0 if self.prompted else 0.0,
+        )
 
 
-def pick(candidates, length_power: float, seconds: float = 0.0):
+def pick(candidates, length_power: float, seconds: float = 0.0, prompted: bool = False):
     """The best of the finished sentences (text, log probability, tokens, mean gap, worst
     gap, the context's gain) under a length prior -> (text, Feature, the five best (text,
     score)). A sentence's score: (log probability + gain) / tokens ** length_power; the
-    margin is to the next sentence's score."""
+    margin is to the next sentence's score. prompted: the search had a prompt."""
     scored: dict[str, tuple] = {}
     for text, logp, n, mean_gap, worst_gap, gain in candidates:
         norm = n**length_power
@@ -423,6 +442,7 @@ def pick(candidates, length_power: float, seconds: float = 0.0):
         seconds=seconds,
         mean_logp=acoustic,
         gain=gain,
+        prompted=prompted,
     )
     return text, feature, tuple((t, round(v[0], 3)) for t, v in ranked[:5])
 
@@ -462,6 +482,8 @@ class WhisperEngine:
         self.stop_margin = stop_margin
         self.steps = 0
         """Tokens the decoder ran for the last utterance."""
+        self.prompted = False
+        """Whether the last search had a prompt (Feature.prompted)."""
         self.beam = beam
         self.length_power = length_power
         self.max_rate = max_rate
@@ -608,7 +630,9 @@ class WhisperEngine:
         finals = self._dfa().finals
         cap = int(math.ceil(self.max_rate * speech_s)) + 3
         context = self.context
-        decoding = self.m.decoding(encoded, self._prompt(context), self._shortlist)
+        prompt = self._prompt(context)
+        self.prompted = bool(prompt)
+        decoding = self.m.decoding(encoded, prompt, self._shortlist)
         live = [_Hyp(0.0, (), (), (), 0, self._trie(0, True))]
         finished: list[tuple[float, _Hyp, float]] = []
         for _ in range(min(cap, self.max_steps)):
@@ -693,7 +717,9 @@ class WhisperEngine:
             )
             for _, h, end in finished
         )
-        text, self.last, self.alternatives = pick(self.candidates, self.length_power, seconds)
+        text, self.last, self.alternatives = pick(
+            self.candidates, self.length_power, seconds, self.prompted
+        )
         best = next(h for _, h, _ in finished if " ".join(h.words) == text)
         # Per word: the mean of its tokens' gaps below the decoder's favourite (nats a token).
         words, start = [], 0

@@ -48,21 +48,21 @@ declare any plain word; a recogniser can only hear words its grammar lists."""
 # commands heard by Whisper, 140 by the fusion; the test half is never read there), as the asr's
 # strict bar is: above every wrong reading of the class heard there, in any band.
 # docs/evaluation/consequence.md has the evidence and the test half's figures.
-ACCEPT_BROAD = 0.998
+ACCEPT_BROAD = 0.99
 """A broad reading (a group, every object, clear) is taken without a question from here: the
 wrong broad readings of the tuning half, heard in the dialogue's context as the asr service
-runs (`python -m tests.bench.bench_consequence --tune`), reached 0.9965, 0.9919, 0.9896 and
-0.9895 (15 in all)."""
+runs (`python -m tests.bench.bench_consequence --tune`), reached 0.988, 0.9805, 0.9802 and
+0.978 (24 in all)."""
 ACCEPT_FINAL = 0.99
 """execute, cancel, continue: asked about below this. The asr's own strict bar for "execute" and
-"continue" (services/asr/tuned.json whisper_strict, chosen on the tuning half) is above it, so
-here it holds "cancel" and a recogniser whose bar is lower; the tuning half says none of these
-three, so there is nothing to tune it on here."""
-COMPETITOR_MARGIN = 0.75
+"continue" (services/asr/tuned.json whisper_strict, chosen on the tuning half: 0.982) is below
+it, so this is the bar those words meet; the tuning half says none of these three, so there is
+nothing to tune it on here."""
+COMPETITOR_MARGIN = 0.5
 """A competitor with one property or number word more, scored within this of the best
 sentence (Whisper's n-best: log probability a token under the length prior), is asked about.
 The wrong best sentences of the tuning half with such a competitor (heard in the dialogue's
-context) led it by 0.014, 0.293, 0.568 and 0.571."""
+context) led it by 0.251, 0.306 and 0.473 (each twice)."""
 
 
 @dataclass(frozen=True)

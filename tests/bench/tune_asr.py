@@ -161,7 +161,9 @@ def tune(records, config, by_power, by_weights) -> dict:
     for i, _, h in rows:
         r = records[i]
         if h.candidates:
-            text, feat, _ = pick(h.candidates, power, r.speech_s)
+            text, feat, _ = pick(
+                h.candidates, power, r.speech_s, prompted=bool(h.decoded.features[-1])
+            )
             wx.append(feat.vector())
             wy.append(right(r, text))
             w_text.append(text)
