@@ -127,7 +127,11 @@ def test_listen_hears_a_command_said_into_the_microphone(pulse, command_wav):
         proc.kill()
     heard = json.loads(out.splitlines()[0])
     assert heard["text"] == COMMAND, "".join(err.lines)
-    assert heard["accepted"] and proc.returncode == 0
+    # accepted (exit 0), or in the band the robot asks about (exit 1): this voice is heard near
+    # the accept bar, through the microphone a little under it (0.980 against 0.985 from the
+    # file, with the tuning of issue 34)
+    assert (heard["accepted"], proc.returncode) in ((True, 0), (False, 1)), heard
+    assert heard["accepted"] or heard["confirm"], heard
     assert heard["alternatives"][0][0] == COMMAND
     assert 1.0 < heard["seconds"] < 6.0
 
@@ -167,7 +171,10 @@ def test_the_level_meter_marks_the_threshold():
 @pytest.mark.timeout(900)
 def test_stack_up_with_a_microphone_answers_a_spoken_command(pulse, command_wav, tmp_path):
     """`benchtalk stack up --mic pulse`: the command said into the microphone gets the paper's
-    reply (the Reply the reasoner publishes; tts speaks it into OUT/tts)."""
+    reply (the Reply the reasoner publishes; tts speaks it into OUT/tts), after at most one
+    "Did you say ...?" answered "yes" into the microphone."""
+    yes_wav = tmp_path / "yes.wav"
+    soundfile.write(yes_wav, Speaker().render("yes", VOICE, 0), 16000, subtype="PCM_16")
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     stack = subprocess.Popen(
         [
@@ -202,9 +209,15 @@ def test_stack_up_with_a_microphone_answers_a_spoken_command(pulse, command_wav,
         heard = Inbox(bus, m.UTTERANCE)
         play(command_wav, pulse)
         utterance = heard.get(timeout=120)
-        assert (utterance.text, utterance.accepted) == (COMMAND, True), log.read_text()
+        assert utterance.text == COMMAND, log.read_text()
         assert utterance.context == "idle"
         reply = replies.get(timeout=60)
+        if not utterance.accepted:  # asked about (this voice is heard near the accept bar)
+            assert reply.text == f"Did you say: {COMMAND}?", log.read_text()
+            play(yes_wav, pulse)
+            answer = heard.get(timeout=120)
+            assert (answer.text, answer.accepted, answer.context) == ("yes", True, "confirm")
+            reply = replies.get(timeout=60)
         assert reply.text == PAPER_REPLY
     finally:
         if bus:
