@@ -133,7 +133,8 @@ every frame of a band, where the floor before this one kept a fraction of each f
 noise). FLOOR_OVER 0: the features as Whisper computes them.
 
 Chosen on the tuning half only (deploy/voices.split, every room; right commands of 350 in
-the dialogue's context / heard alone; beam 8, the shortlist): no floor taken off 245; each
+the dialogue's context / heard alone; beam 8; with the shortlist from 0.4 on, and the two
+floors counted with and without it, each frame's own and 0.2, came out the same): no floor taken off 245; each
 frame's own 0.05 kept (the floor before this one, chosen on an earlier tuning set) 252 / 228;
 the same level kept at 0.05 of the floor: 249, 0.2: 260 / 235, **0.4: 263 / 236**, 0.7:
 257 / 234, 1.0: 251 / 231; 1.5 times the floor off and 0.4 kept: 262 / 235. The gain is in
@@ -143,13 +144,14 @@ the -20 dB room (16 of 70 right to 27)."""
 SHORTLIST = 8192
 """The decoder's output: the first SHORTLIST token ids (GPT-2's byte pairs, which Whisper's
 English tokenizer keeps, are numbered in the order they were merged, the commonest first: the
-bytes, then " t", " a", "he", "in", ... " the" at 262), and every token of the grammar's words as the engine may spell
-them (WhisperEngine.shortlist_ids), so any sentence of the grammar can be said and the
-decoder's favourite token, against which a token's gap is measured (Feature), is still one of
-the common words speech outside the grammar makes it want. The whole 51,864-token projection
-streamed 80 MB from memory at each step, about half the search's time. Chosen on the tuning
-voices only (right commands of 350 in the dialogue's context, beam 8): all tokens 252, 16,384
-252, 8,192 252, 4,096 251."""
+bytes, then " t", " a", "he", "in", ... " the" at 262), and every token of the grammar's
+words as the engine may spell them (WhisperEngine.shortlist_ids; the paper's "cassette" is
+token 42,812), so any sentence of the grammar can be said and the decoder's favourite token,
+against which a token's gap is measured (Feature), is still one of the common words speech
+outside the grammar makes it want. The whole 51,864-token projection streamed 80 MB from
+memory at each step, about half the search's time. Chosen on the tuning voices only (right
+commands of 350 in the dialogue's context, beam 8, the floor before FLOOR_KEEP's): all tokens
+252, 16,384 252, 8,192 252, 4,096 251."""
 
 
 N_FFT = 400
