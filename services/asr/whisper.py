@@ -484,8 +484,6 @@ class WhisperEngine:
         self.stop_margin = stop_margin
         self.steps = 0
         """Tokens the decoder ran for the last utterance."""
-        self.prompted = False
-        """Whether the last search had a prompt (Feature.prompted)."""
         self.beam = beam
         self.length_power = length_power
         self.max_rate = max_rate
@@ -632,9 +630,7 @@ class WhisperEngine:
         finals = self._dfa().finals
         cap = int(math.ceil(self.max_rate * speech_s)) + 3
         context = self.context
-        prompt = self._prompt(context)
-        self.prompted = bool(prompt)
-        decoding = self.m.decoding(encoded, prompt, self._shortlist)
+        decoding = self.m.decoding(encoded, self._prompt(context), self._shortlist)
         live = [_Hyp(0.0, (), (), (), 0, self._trie(0, True))]
         finished: list[tuple[float, _Hyp, float]] = []
         for _ in range(min(cap, self.max_steps)):
@@ -720,7 +716,7 @@ class WhisperEngine:
             for _, h, end in finished
         )
         text, self.last, self.alternatives = pick(
-            self.candidates, self.length_power, seconds, self.prompted
+            self.candidates, self.length_power, seconds, bool(self._prompt(self.context))
         )
         best = next(h for _, h, _ in finished if " ".join(h.words) == text)
         # Per word: the mean of its tokens' gaps below the decoder's favourite (nats a token).

@@ -161,6 +161,8 @@ def tune(records, config, by_power, by_weights) -> dict:
     for i, _, h in rows:
         r = records[i]
         if h.candidates:
+            # re-ranked under `power`; whether the search had a prompt is its decode's last
+            # feature (Feature.prompted)
             text, feat, _ = pick(
                 h.candidates, power, r.speech_s, prompted=bool(h.decoded.features[-1])
             )
@@ -172,9 +174,11 @@ def tune(records, config, by_power, by_weights) -> dict:
             w_text.append("")
             w_has.append(False)
     wfit = fit(wx, wy)
+    # each row's condition for a command or an answer, None outside the grammar
+    groups = [None if records[i].kind in ("near", "other") else c for i, c, _ in rows]
     probs_w, fx, fy, f_groups = [], [], [], []
     k = 0
-    for (i, cond, _), text, has in zip(rows, w_text, w_has):
+    for (i, _, _), text, has, group in zip(rows, w_text, w_has, groups):
         r = records[i]
         p_w = 0.0
         if has:
@@ -188,11 +192,10 @@ def tune(records, config, by_power, by_weights) -> dict:
         chosen, x = fused_features(p_s, s_text, p_w, text)
         fx.append(x)
         fy.append(right(r, chosen))
-        f_groups.append(None if r.kind in ("near", "other") else cond)
+        f_groups.append(group)
     ffit = fit(fx, fy)
     probs_f = [ffit(x) for x in fx]
     labels_w = [right(records[i], t) for (i, _, _), t in zip(rows, w_text)]
-    groups = [None if records[i].kind in ("near", "other") else c for i, c, _ in rows]
     th_w = choose_thresholds(probs_w, labels_w, groups)
     th_f = choose_thresholds(probs_f, fy, f_groups)
     return {
