@@ -19,6 +19,24 @@ def localhost_only() -> None:
     os.environ.update(ros.DISCOVERY)
 
 
+def subscriptions_matched(node, pub) -> bool:
+    """Every subscription on pub's topic that the ROS graph shows, of pub's message type and
+    with a QoS that pub's can serve, is matched to pub, and there is one. Any one matched is
+    not enough to send a message that must not be lost: a listener (a logger, `ros2 topic
+    echo`) can be matched before the subscriber that acts on it."""
+    from rclpy.qos import QoSCompatibility, qos_check_compatible
+
+    kind = pub.msg_type
+    type_name = f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}"
+    servable = sum(
+        s.topic_type == type_name
+        and qos_check_compatible(pub.qos_profile, s.qos_profile)[0] != QoSCompatibility.ERROR
+        for s in node.get_subscriptions_info_by_topic(pub.topic_name)
+    )
+    matched = pub.get_subscription_count()
+    return matched > 0 and matched >= servable
+
+
 def to_ros_time(stamp_ns: int):
     from builtin_interfaces.msg import Time
 

@@ -362,3 +362,69 @@ def test_beside_the_perceiving_sim_its_camera_goes_out_as_image_and_camera_info(
     assert cam["k"] == pytest.approx(
         [spec.fx, 0, spec.cx - 0.5, 0, spec.fy, spec.cy - 0.5, 0, 0, 1]
     )
+
+
+MATCHED = """
+import json, sys, time
+from shared.ros2_node import localhost_only, subscriptions_matched
+localhost_only()
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+TOPIC = "/joint_trajectory_controller/joint_trajectory"
+nodes = []
+
+def node(name):  # a participant of its own, as another process's would be
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    n = rclpy.create_node(name, context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(n)
+    nodes.append((n, ex, ctx))
+    return n
+
+def settle(until, seconds=30.0):
+    end = time.monotonic() + seconds
+    while not until():
+        if time.monotonic() > end:
+            raise SystemExit("the graph did not settle")
+        for _n, ex, _c in nodes:
+            ex.spin_once(timeout_sec=0.01)
+
+bridge = node("bridge")
+pub = bridge.create_publisher(JointTrajectory, TOPIC, 10)
+seen = {"none": subscriptions_matched(bridge, pub)}
+# a subscription our volatile publisher cannot serve, and one of another type: never matched
+node("latched").create_subscription(
+    JointTrajectory, TOPIC, print, QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+)
+node("other_type").create_subscription(String, TOPIC, print, 10)
+settle(lambda: len(bridge.get_subscriptions_info_by_topic(TOPIC)) == 2)
+seen["unservable"] = subscriptions_matched(bridge, pub)
+node("controller").create_subscription(JointTrajectory, TOPIC, print, 10)
+settle(lambda: pub.get_subscription_count() == 1)
+seen["controller"] = subscriptions_matched(bridge, pub)
+print(json.dumps(seen))
+"""
+
+
+def test_a_subscription_the_bridge_cannot_serve_does_not_hold_a_step(netns):
+    """The bridge sends a step once every subscription the graph shows on the controller topic
+    that it can serve is matched, so that a listener matched before the controller does not let
+    a step go out to be lost (that order of discovery is not one a test can force; the
+    dialogues above run with the tests' client listening there). One it can never serve
+    (another durability, another type) is never matched and must not hold a step 10 s."""
+    done = subprocess.run(
+        _in(netns, str(ROS_PY), "-c", MATCHED),
+        cwd=ROOT,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr[-3000:]
+    seen = json.loads(done.stdout.splitlines()[-1])
+    assert seen == {"none": False, "unservable": False, "controller": True}

@@ -58,6 +58,7 @@ from shared.ros2_node import (
     ros_joint_state,
     ros_markers,
     ros_trajectory,
+    subscriptions_matched,
 )
 
 if TYPE_CHECKING:  # Pinocchio is imported only by a bridge that drives the robot
@@ -339,13 +340,13 @@ class BridgeNode:
     def _release_held(self, driver: core.Driver) -> None:
         """The held trajectories to the driver, in order. One that moves the arm waits for a
         controller matched on the controller topic (DDS discovery may be under way, and a
-        trajectory published before is lost), at most CONTROLLER_WAIT_S: the driver then fails
-        the step, its joint states unchanged."""
+        trajectory published before is lost: subscriptions_matched), at most CONTROLLER_WAIT_S:
+        the driver then fails the step, its joint states unchanged."""
         while self._held:
             traj, since = self._held[0]
             waited = time.monotonic() - since
-            unmatched = traj.positions and self.pub_traj.get_subscription_count() == 0
-            if unmatched and waited < CONTROLLER_WAIT_S:
+            held = traj.positions and not subscriptions_matched(self.ros.node, self.pub_traj)
+            if held and waited < CONTROLLER_WAIT_S:
                 return
             if waited >= CONTROLLER_WAIT_S:
                 log.warning("no controller on %s after %.0f s", self.cfg.controller_topic, waited)
