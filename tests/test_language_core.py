@@ -343,6 +343,11 @@ def test_lexicon_reads_the_longest_phrase():
         ("put it into the first hole", "put it into hole one"),
         ("pick up the yellow one", "pick up the yellow object"),
         ("pick up the red cube", "pick up the red cubic object"),
+        ("clear the center on the workbench", "clear the center of the workbench"),
+        (
+            "put it in the upper left corner on the workbench",
+            "put it in the upper left corner of the workbench",
+        ),
     ],
 )
 def test_natural_variants_mean_what_the_plain_sentence_means(paper, variant, plain):
@@ -354,6 +359,19 @@ def test_natural_variants_mean_what_the_plain_sentence_means(paper, variant, pla
         assert "property(X,shape,cubic)" in v.goals and "property(X,color,red)" in v.goals
     else:
         assert v.goals == p.goals
+
+
+def test_a_regions_surface_said_with_on_is_its_own_but_any_other_surface_is_a_relation(paper):
+    """'the center on the workbench' is the workbench's centre (it was a place to find on the
+    workbench, and 'put it in the upper left corner on the workbench' found none); anything
+    else said after a region is still a relation of its own."""
+    for text, kept in [
+        ("clear the center not on the workbench", "\\+ (object(Y), property(Y,type,workbench)"),
+        ("clear the center on the red workbench", "property(Y,color,red), spatialpos(X,Y,on)"),
+        ("clear the center on the cassette", "property(Y,type,cassette), spatialpos(X,Y,on)"),
+    ]:
+        u = paper.understand(text)
+        assert u.ok and kept in u.goals, (text, u.goals)
 
 
 def test_the_third_hole_from_the_left_is_still_a_ranking(paper):

@@ -468,8 +468,22 @@ class Reader:
         ref = self.np(ref_node, depth)
         if word.data in ("closest", "farthest"):
             parts.rank(Ranking(order=CLOSENESS[word.data], reference=ref, frame=self.frame))
-        else:
+        elif not self.regions_surface(parts, _words(word), ref, negated):
             parts.relations.append(self.relation(_words(word), ref, negated))
+
+    def regions_surface(self, parts: _Parts, words: str, ref: Description, negated: bool) -> bool:
+        """ "the center on the workbench": a region's own surface said with "on" (or "in") in
+        place of "of" means what "the center of the workbench" means, so it adds no relation
+        (a place on the workbench to find, which no place of the scene is)."""
+        cell = self.lexicon.cell
+        return (
+            not negated
+            and TERMS[words] in ("on", "in")
+            and any(r.term == "region" for r in parts.relations)
+            and cell is not None
+            and bool(cell.regions(ref.noun))
+            and ref == Description(noun=ref.noun)
+        )
 
     def relation(self, words: str, ref: Description, negated: bool) -> Relation:
         term = TERMS[words]
