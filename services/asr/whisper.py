@@ -133,9 +133,9 @@ every frame of a band, where the floor before this one kept a fraction of each f
 noise). FLOOR_OVER 0: the features as Whisper computes them.
 
 Chosen on the tuning half only (deploy/voices.split, every room; right commands of 350 in
-the dialogue's context / heard alone; beam 8; with the shortlist from 0.4 on, and the two
-floors counted with and without it, each frame's own and 0.2, came out the same): no floor taken off 245; each
-frame's own 0.05 kept (the floor before this one, chosen on an earlier tuning set) 252 / 228;
+the dialogue's context / heard alone; beam 8; the shortlist from 0.4 on, where the floors
+counted both with and without it, each frame's own and 0.2, came out the same): no floor
+taken off 245; each frame's own 0.05 kept (the floor before this one, chosen on an earlier tuning set) 252 / 228;
 the same level kept at 0.05 of the floor: 249, 0.2: 260 / 235, **0.4: 263 / 236**, 0.7:
 257 / 234, 1.0: 251 / 231; 1.5 times the floor off and 0.4 kept: 262 / 235. The gain is in
 the -20 dB room (16 of 70 right to 27)."""
