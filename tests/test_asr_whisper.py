@@ -112,8 +112,10 @@ def test_same_audio_same_result(model, small, speaker):
 def test_step_decoder_agrees_with_ctranslate2s(model, speaker):
     """The numpy decoder with its key/value cache (float32 weights) gives CTranslate2's own
     decoder's distribution after every prefix of a sentence: in float32, the same to 1e-3;
-    against the int8 one the engine loads, the same favourite token and a total variation
-    within int8's rounding. Each step runs one new token."""
+    against the int8 one the engine loads, a total variation within int8's rounding and a
+    favourite token int8 ranks first or within 0.1 nats of its first (int8's kernels differ
+    by CPU: on an AVX2 EPYC int8's top two after "Put it in hole" are 0.03 nats apart, in the
+    other order). Each step runs one new token."""
     encoded = model.encode(speaker.render("put it in hole four", EN_US))
     tokens = model.tokens(" Put it in hole 4")
     prefixes = [tokens[:k] for k in range(len(tokens) + 1)]
@@ -125,7 +127,8 @@ def test_step_decoder_agrees_with_ctranslate2s(model, speaker):
     assert np.abs(np.exp(ours) - np.exp(exact)).max() < 1e-3
     assert max(abs(ours[k, t] - exact[k, t]) for k, t in enumerate(tokens)) < 1e-2
     int8 = model.reference_logprobs(encoded, prefixes)
-    assert (ours.argmax(axis=1) == int8.argmax(axis=1)).all()
+    favourite = int8[np.arange(len(prefixes)), ours.argmax(axis=1)]
+    assert (favourite >= int8.max(axis=1) - 0.1).all()
     assert (0.5 * np.abs(np.exp(ours) - np.exp(int8)).sum(axis=1)).max() < 0.25
     # a batch of prefixes, cached or not, gives the rows it gives one by one
     again = model.decoding(encoded)
