@@ -39,7 +39,10 @@ from services.asr.whisper import (
     Context,
     WhisperEngine,
     WhisperModel,
+    _Hyp,
+    _Node,
     pick,
+    recombine,
     speech_seconds,
 )
 from shared.scene import PAPER_SCENE
@@ -246,6 +249,32 @@ def test_search_ends_once_the_best_sentence_is_ahead(model, speaker):
         a, b = decode(early, audio), decode(to_cap, audio)
         assert a.text == b.text == text
         assert early.steps < to_cap.steps
+
+
+def test_recombine_keeps_the_likelier_spelling_of_the_same_words():
+    after_up, inside = _Node(), _Node()
+    pick_up = _Hyp(-1.0, (6914, 510), ("pick", "up"), (1, 2), 4, after_up)
+    Pick_up = _Hyp(-2.5, (12346, 510), ("pick", "up"), (1, 2), 4, after_up)
+    put = _Hyp(-1.5, (1234,), ("put",), (1,), 7, after_up)
+    pick_mid = _Hyp(-3.0, (6914, 510, 257), ("pick", "up"), (1, 2), 4, inside)
+    # best first in, best first out; only the worse spelling of the same words at the same
+    # place goes (a different state, or a different place inside the next word, stays)
+    assert recombine([pick_up, put, Pick_up, pick_mid]) == [pick_up, put, pick_mid]
+    assert recombine([]) == []
+
+
+def test_a_narrow_beam_holds_different_sentences_not_spellings(model, speaker):
+    """With two places in the beam, "Pick" and "pick" took both and the pick was lost (heard as
+    "the other one"); with the spellings recombined it is heard."""
+    g = language_grammar(PAPER_SCENE)
+    engines = {}
+    for rec in (True, False):
+        engines[rec] = WhisperEngine(model, beam=2, length_power=0.75, recombine=rec)
+        engines[rec].set_grammar(g.jsgf, g.phrases, g.vocabulary)
+    for text in ("pick up a yellow object", "pick up an object"):
+        audio = speaker.render(text, EN_US)
+        assert decode(engines[True], audio).text == text
+        assert decode(engines[False], audio).text != text
 
 
 def test_decoder_refuses_a_model_file_it_cannot_run(tmp_path):

@@ -12,6 +12,8 @@ How one utterance is decoded:
   state, so words that share tokens share their prefix). Each step asks the decoder once, for
   all live hypotheses together, for the next token's log probability after each prefix; a
   hypothesis at a final state may end (the probability of the end of text or of a full stop).
+  Two hypotheses that spell the same words ("Pick up", "pick up") are one (recombine): the
+  likelier is kept, so the beam's places go to different sentences.
 - Live hypotheses all hold as many tokens and are ranked by log probability; a finished
   sentence by its log probability (the end included) over its token count to the power
   length_power (the length prior: with the plain sum, "yes" beats every long command; chosen
@@ -449,6 +451,24 @@ def pick(candidates, length_power: float, seconds: float = 0.0, prompted: bool =
     return text, feature, tuple((t, round(v[0], 3)) for t, v in ranked[:5])
 
 
+def recombine(hyps: list[_Hyp]) -> list[_Hyp]:
+    """The hypotheses, best first, less each one that has said the same words as a better one
+    and stands at the same place of the automaton and of the next word's tokens: two spellings
+    of the same words ("Pick up" and "pick up", "hole 3" and "hole three", "it's" and "it
+    is") go on alike from there, so only the likelier can win, and without this the other took
+    a place in the beam from another sentence (a search error: "pick up a yellow object"
+    heard as "clear the yellow object" in the quiet room, the said sentence's own score -1.12
+    against the chosen one's -3.27)."""
+    seen: set[tuple] = set()
+    out = []
+    for h in hyps:
+        key = (h.words, h.state, id(h.node))
+        if key not in seen:
+            seen.add(key)
+            out.append(h)
+    return out
+
+
 STOP_MARGIN = 0.0
 """The search ends once its best finished sentence ranks above every live hypothesis's rank
 were it to end now (the margin in rank units, log probability a token**length_power).
@@ -463,7 +483,8 @@ class WhisperEngine:
     """Engine protocol (engines.py). beam: live hypotheses kept per step; length_power and
     max_rate: the length prior (see search and rank); stop_margin: when the search ends
     (search); shortlist: the common tokens the decoder outputs besides the grammar's
-    (SHORTLIST; None: the whole vocabulary)."""
+    (SHORTLIST; None: the whole vocabulary); recombine: one hypothesis for each way the same
+    words were spelled (recombine; False only to measure what it does)."""
 
     name = "whisper"
 
@@ -476,8 +497,10 @@ class WhisperEngine:
         max_steps: int = 64,
         stop_margin: float | None = STOP_MARGIN,
         shortlist: int | None = SHORTLIST,
+        recombine: bool = True,
     ):
         self.m = model
+        self.recombine = recombine
         self.common = shortlist
         self._shortlist: Shortlist | None = None
         """The decoder.Shortlist of the grammar loaded (None: the whole vocabulary)."""
@@ -681,6 +704,8 @@ class WhisperEngine:
             # context's gain) are kept, ties broken by the words so the order is the audio's
             # and the context's alone.
             grown.sort(key=lambda h: (-h.total, h.words, h.tokens))
+            if self.recombine:
+                grown = recombine(grown)
             live = [h for h in grown[: self.beam] if len(h.tokens) < cap]
             if self.stop_margin is not None and finished and live:
                 done = max(f[0] for f in finished)
