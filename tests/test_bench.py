@@ -85,3 +85,14 @@ def test_the_paper_design_finds_what_the_resolver_finds(text):
     assert paper.resolve(desc) == ours.ids
     assert paper.rendered(desc) == ours.goals
     assert (paper.calls > calls) == bool(desc.relations)
+
+
+def test_the_voice_benchmark_counts_a_put_by_its_target():
+    from tests.bench.asr_material import meaning
+
+    of = meaning()
+    assert of("put them onto conveyor band") == of("put them on the conveyor band")
+    assert of("put it into hole two") == of("put it in hole two")
+    assert of("put it in all one") != of("put it in hole one")  # another target
+    assert of("it is on the left of me") != of("it is on the left of you")
+    assert of("put it in the bin") is None

@@ -220,6 +220,24 @@ def test_select_apply_put_and_execute(language):
     assert t.say("Execute").text == "There is nothing to execute."
 
 
+@pytest.mark.parametrize(
+    "target, prepositions",
+    [("cassette", ("into", "in", "onto", "on")), ("workbench", ("on", "onto", "over", "to", "in"))],
+)
+def test_a_puts_target_not_its_preposition_says_where_it_goes(language, target, prepositions):
+    """Each preposition plans the same moves and says the same (the voice benchmark counts a
+    put by its target: tests/bench/asr_material.meaning)."""
+    done = set()
+    for word in prepositions:
+        t = Talk(language)
+        t.say("Select all red objects.")
+        t.say("Apply selection.")
+        reply = t.say(f"Put selection {word} the {target}.")
+        assert reply.kind == "queued", (word, reply.text)
+        done.add((reply.text, tuple((c.action, c.object, c.target) for c in t.motion.queue)))
+    assert len(done) == 1
+
+
 def test_cancel_empties_the_queue_and_a_cancelled_execution_says_so(language):
     t = Talk(language)
     t.say("Select all red objects.")

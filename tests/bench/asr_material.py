@@ -349,7 +349,12 @@ def collect(half, config=None, progress: bool = True) -> list[Record]:
 
 
 def meaning():
-    """text -> the command the language makes of it (None when it makes none)."""
+    """text -> the command the language makes of it (None when it makes none), a put's
+    preposition left out: the target alone says where an object goes (the reasoning plans a
+    put by the target's kind and never reads the word: tests/test_reasoning_core.py), so "put
+    them onto conveyor band" is the command "put them on the conveyor band" is."""
+    import msgspec
+
     from tests.bench.bench_asr import _parser
 
     parser = _parser()
@@ -358,7 +363,10 @@ def meaning():
     def of(text: str):
         if text not in cache:
             u = parser.understand(text) if text else None
-            cache[text] = u.command if u is not None and u.ok else None
+            command = u.command if u is not None and u.ok else None
+            if command is not None and command.verb == "put":
+                command = msgspec.structs.replace(command, preposition=None)
+            cache[text] = command
         return cache[text]
 
     return of
