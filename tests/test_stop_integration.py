@@ -187,8 +187,8 @@ it fires on 88 % of the test voices' sentences, docs/evaluation/stop.md), the ar
 the whole sentence's decode then shows the halt was spurious."""
 SENTENCE_ACCEPT = 0.97
 """The asr's accept bar in that test. The path it tests needs the whole sentence accepted (one
-asked about leaves the arm stopped: tests/test_stop_resume.py), and with the tuned bar (0.98)
-Piper's joe saying it is heard right at 0.975 (`benchtalk asr --state stopped`), so it would
+asked about leaves the arm stopped: tests/test_stop_resume.py), and with the tuned bar (0.995)
+Piper's joe saying it is heard right at 0.993 (`benchtalk asr --state stopped`), so it would
 be asked about."""
 
 

@@ -48,21 +48,23 @@ declare any plain word; a recogniser can only hear words its grammar lists."""
 # commands heard by Whisper, 140 by the fusion; the test half is never read there), as the asr's
 # strict bar is: above every wrong reading of the class heard there, in any band.
 # docs/evaluation/consequence.md has the evidence and the test half's figures.
-ACCEPT_BROAD = 0.99
+ACCEPT_BROAD = 0.975
 """A broad reading (a group, every object, clear) is taken without a question from here: the
 wrong broad readings of the tuning half, heard in the dialogue's context as the asr service
-runs (`python -m tests.bench.bench_consequence --tune`), reached 0.988, 0.9805, 0.9802 and
-0.978 (24 in all)."""
+runs (`python -m tests.bench.bench_consequence --tune`), reached 0.913, 0.805 and 0.736 (9 in
+all). It is below the asr's own accept bar (services/asr/tuned.json whisper_accept, 0.995),
+so with that tuning it asks about nothing the asr had not; it is the bar a broad reading meets
+when the asr's config sets a lower whisper_accept."""
 ACCEPT_FINAL = 0.99
 """execute, cancel, continue: asked about below this. The asr's own strict bar for "execute" and
-"continue" (services/asr/tuned.json whisper_strict, chosen on the tuning half: 0.982) is below
-it, so this is the bar those words meet; the tuning half says none of these three, so there is
-nothing to tune it on here."""
-COMPETITOR_MARGIN = 0.5
+"continue" (services/asr/tuned.json whisper_strict, chosen on the tuning half: 0.995) is above
+it, so that is the bar those words meet with the tuned asr; the tuning half says none of these
+three, so there is nothing to tune it on here."""
+COMPETITOR_MARGIN = 1.5
 """A competitor with one property or number word more, scored within this of the best
 sentence (Whisper's n-best: log probability a token under the length prior), is asked about.
 The wrong best sentences of the tuning half with such a competitor (heard in the dialogue's
-context) led it by 0.251, 0.306 and 0.473 (each twice)."""
+context) led it by 0.251 and 0.473 (each twice) and 1.434."""
 
 
 @dataclass(frozen=True)
