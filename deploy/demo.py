@@ -31,7 +31,7 @@ from deploy.stack import ROUTER, ServiceSpec, Supervisor, load_stack
 from services.language.confirm import asked_about
 from shared import english
 from shared import messages as m
-from shared.bus import ZenohBus, wait_alive, wall_ns, zenoh_config
+from shared.bus import BusTimeout, ZenohBus, wait_alive, wall_ns, zenoh_config
 from shared.scene import PAPER_SCENE
 
 log = logging.getLogger(__name__)
@@ -328,7 +328,7 @@ def _talk_through(d, specs, values, out, text, echo, also_up, perceive, voice, p
             _wait_spoken(spoken, outcome.replies[-1].header.stamp_ns, timeout=60)
         # With perception on, the end is checked on the sim's physical truth (measuring only).
         where = m.TRUTH_GET if perceive else m.SCENE_GET
-        state = bus.request(where, m.SceneRequest(header=bus.header(where, 0)), 10)
+        state = read(bus, where, m.SceneRequest(header=bus.header(where, 0)), 10)
         outcome.problems += dialogues.end_problems(d, {o.id: o for o in state.objects})
         _picture(bus, out / f"{d.name}-end.png", echo)
     except Exception as exc:  # reported as the dialogue's failure, the demo goes on
@@ -337,6 +337,23 @@ def _talk_through(d, specs, values, out, text, echo, also_up, perceive, voice, p
         spoken_handle.close()
         bus.close()
     return outcome
+
+
+def read(bus, service, request, timeout: float, again: float = 0.2):
+    """bus.request for a read (it changes nothing, so it may be asked twice), asked again while
+    the bus says no reply within the timeout. A query can come back at once with no reply
+    while its server is up: seen once at the end of a recorded dialogue, the sim alive and
+    idle, 65 s after it began to serve its scene (the demo failed a dialogue that had gone
+    right; why Zenoh closed the query is not known)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            return bus.request(service, request, max(0.1, deadline - time.monotonic()))
+        except BusTimeout as exc:
+            if time.monotonic() + again >= deadline:
+                raise
+            log.warning("no reply, asking again key=%s reason=%s", service.key, exc)
+            time.sleep(again)
 
 
 def _wait_spoken(spoken: queue.Queue, stamp_ns: int, timeout: float) -> None:
@@ -377,8 +394,11 @@ def wait_perceived(bus, timeout: float) -> None:
 def _picture(bus, path: Path, echo) -> None:
     """A picture of the cell as the dialogue left it (the sim's camera)."""
     try:
-        img = bus.request(
-            m.RENDER, m.RenderRequest(header=bus.header(m.RENDER, 0), width=960, height=720), 60
+        img = read(
+            bus,
+            m.RENDER,
+            m.RenderRequest(header=bus.header(m.RENDER, 0), width=960, height=720),
+            60,
         )
     except Exception as exc:  # a missing picture is worth a line, not a failed dialogue
         echo(f"(no picture of the end state: {exc})")

@@ -121,3 +121,30 @@ def test_a_terminated_demo_leaves_no_process_behind(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_a_read_is_asked_again_until_its_server_answers():
+    """deploy.demo.read: a query that comes back with no reply is asked again within its
+    timeout (here the server begins to serve after the first asks), and the bus's own
+    BusTimeout once the timeout has gone by."""
+    import threading
+
+    from deploy.demo import read
+    from shared import messages as m
+    from shared.bus import BusTimeout, MemoryBus
+
+    asker = MemoryBus("asker")
+    server = asker.endpoint("server")
+    request = m.SceneRequest(header=asker.header(m.SCENE_GET, 0))
+    with pytest.raises(BusTimeout):
+        t0 = time.monotonic()
+        read(asker, m.SCENE_GET, request, 0.5, again=0.05)
+    assert time.monotonic() - t0 >= 0.45
+    state = m.SceneState(header=server.header(m.SCENE_GET, 0), scene="paper", objects=())
+    later = threading.Timer(0.3, lambda: server.serve(m.SCENE_GET, lambda _r: state))
+    later.start()
+    try:
+        got = read(asker, m.SCENE_GET, request, 5.0, again=0.05)
+    finally:
+        later.cancel()
+    assert got == state
