@@ -29,12 +29,16 @@ import pickle
 import sys
 from collections import Counter
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from tests.bench.asr_material import Record
 
 ROOMS = ("quiet", "-40 dB", "-30 dB", "-20 dB", "reverberation")
 KINDS = ("right", "search", "model", "cap", "nothing")
 
 
-def classify(wh, records, encoded, config) -> list[tuple[object, str, str]]:
+def classify(wh, records, encoded, config) -> list[tuple[Record, str, str]]:
     """(record, kind, the chosen sentence) for each command, searched in its dialogue state."""
     from services.asr.whisper import pick
     from tests.bench.asr_material import context_for, meaning, scene_words, states_for
