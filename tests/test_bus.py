@@ -224,20 +224,26 @@ def test_a_camera_frame_over_zenoh_is_its_raw_bytes_named_msgpack(router):
     frames = Inbox(a, m.CAMERA_RGBD)
     sizes = []
     encodings = []
-    a.session.declare_subscriber(
-        a.wire(m.CAMERA_RGBD.key),
-        lambda s: (sizes.append(len(s.payload.to_bytes())), encodings.append(str(s.encoding))),
-    )
+    raw = threading.Event()
+
+    def on_raw(s) -> None:
+        sizes.append(len(s.payload.to_bytes()))
+        encodings.append(str(s.encoding))
+        raw.set()
+
+    a.session.declare_subscriber(a.wire(m.CAMERA_RGBD.key), on_raw)
     try:
         frame = rgbd_frame(b)
-        for _ in range(100):  # until the subscriptions have reached the publisher
+        got = None
+        for _ in range(100):  # until both subscriptions have reached the publisher
             b.publish(m.CAMERA_RGBD, frame)
             try:
                 got = frames.get(timeout=0.2)
-                break
             except TimeoutError:
                 continue
-        assert got == frame
+            if raw.wait(0.2):  # the raw subscriber's callback runs on a thread of its own
+                break
+        assert got == frame and sizes
         pixels = len(frame.rgb) + len(frame.depth)
         assert pixels < sizes[0] < 1.1 * pixels
         assert encodings[0] == "application/msgpack;benchtalk.RgbdImage"
