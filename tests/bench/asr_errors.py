@@ -25,10 +25,8 @@ read here.
 from __future__ import annotations
 
 import argparse
-import pickle
 import sys
 from collections import Counter
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -74,9 +72,8 @@ def classify(wh, records, encoded, config) -> list[tuple[Record, str, str]]:
 
 
 def main(argv=None) -> int:
-    from deploy.voices import split
     from services.asr.config import AsrConfig
-    from tests.bench.asr_material import PS_ROOMS, encode_all, engines
+    from tests.bench.asr_material import encoded_tuning
 
     ap = argparse.ArgumentParser(prog="python -m tests.bench.asr_errors")
     ap.add_argument("--cache", help="tune_asr's cache of the encoded tuning utterances")
@@ -84,14 +81,8 @@ def main(argv=None) -> int:
         "--no-recombine", action="store_true", help="search without recombining spellings"
     )
     args = ap.parse_args(argv)
-    if args.cache and Path(args.cache).is_file():
-        records, encoded = pickle.loads(Path(args.cache).read_bytes())
-    else:
-        records, encoded, _ = encode_all(split()[0], ps_rooms=PS_ROOMS)
-        if args.cache:
-            Path(args.cache).write_bytes(pickle.dumps((records, encoded)))
     config = AsrConfig()
-    _, _, wh = engines(config, pocketsphinx=False)
+    records, encoded, wh = encoded_tuning(args.cache, config)
     wh.recombine = not args.no_recombine
     rows = classify(wh, records, encoded, config)
     count = Counter((r.room, kind) for r, kind, _ in rows)

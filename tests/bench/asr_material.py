@@ -330,6 +330,25 @@ def encode_all(half, config=None, progress: bool = True, ps_rooms=None, workers=
     return records, encoded, wh
 
 
+def encoded_tuning(cache: str | None = None, config=None):
+    """The tuning half (deploy.voices.split()[0]) as encode_all gives it, pocketsphinx in
+    PS_ROOMS: read from the file `cache` when it is there, else encoded and kept there (the
+    --cache of tune_asr, bench_consequence --tune and asr_errors). (records, encoded, a
+    Whisper engine with config's settings.)"""
+    import pickle
+    from pathlib import Path
+
+    from deploy.voices import split
+
+    if cache and Path(cache).is_file():
+        records, encoded = pickle.loads(Path(cache).read_bytes())
+        return records, encoded, engines(config, pocketsphinx=False)[2]
+    records, encoded, wh = encode_all(split()[0], config, ps_rooms=PS_ROOMS)
+    if cache:
+        Path(cache).write_bytes(pickle.dumps((records, encoded)))
+    return records, encoded, wh
+
+
 def collect(half, config=None, progress: bool = True) -> list[Record]:
     """Every utterance of the half, decoded by pocketsphinx and by Whisper in each condition
     with config's settings (the tuned ones by default)."""

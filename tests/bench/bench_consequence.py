@@ -218,27 +218,13 @@ def test_records(cache: str | None = None):
 
 
 def tuning_records(cache: str | None):
-    from deploy.voices import split
     from services.asr.config import AsrConfig
-    from tests.bench.asr_material import encode_all, engines, search_all
+    from tests.bench.asr_material import encoded_tuning, search_all
 
     config = AsrConfig()
-    tuning, _ = split()
-    if cache and Path(cache).is_file():
-        records, encoded = pickle.loads(Path(cache).read_bytes())
-        wh = engines(config, pocketsphinx=False)[2]
-    else:
-        records, encoded, wh = encode_all(tuning, config, ps_rooms=_ps_rooms())
-        if cache:
-            Path(cache).write_bytes(pickle.dumps((records, encoded)))
+    records, encoded, wh = encoded_tuning(cache, config)
     search_all(wh, records, config, conditions=("none", HEARD_IN), encoded=encoded)
     return records
-
-
-def _ps_rooms():
-    from tests.bench.asr_material import PS_ROOMS
-
-    return PS_ROOMS
 
 
 def evidence(records, asr_config=None):

@@ -35,11 +35,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import pickle
 import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
 POWERS = (0.5, 0.75, 1.0, 1.25)
 """The length priors --powers searches (without it: the one tuned.json holds, kept)."""
@@ -235,7 +233,7 @@ def tune(records, config, by_power, by_weights) -> dict:
 def main(argv=None) -> int:
     from deploy.voices import SPLIT_SEED, split
     from services.asr.config import TUNED_PATH, AsrConfig
-    from tests.bench.asr_material import PS_ROOMS, encode_all, engines, meaning, search_all
+    from tests.bench.asr_material import encoded_tuning, meaning, search_all
 
     ap = argparse.ArgumentParser(prog="python -m tests.bench.tune_asr")
     ap.add_argument("--write", action="store_true", help="write services/asr/tuned.json")
@@ -249,13 +247,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
     tuning, _ = split()
-    if args.cache and Path(args.cache).is_file():
-        records, encoded = pickle.loads(Path(args.cache).read_bytes())
-        _, _, wh = engines(pocketsphinx=False)
-    else:
-        records, encoded, wh = encode_all(tuning, ps_rooms=PS_ROOMS)
-        if args.cache:
-            Path(args.cache).write_bytes(pickle.dumps((records, encoded)))
+    records, encoded, wh = encoded_tuning(args.cache)
     say(f"{len(records)} tuning utterances encoded ({time.perf_counter() - t_start:.0f} s)")
     config = replace(AsrConfig(), context_opening=0.0, context_word=0.0, context_prompt=False)
     right = right_of(meaning())
